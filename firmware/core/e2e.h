@@ -25,18 +25,18 @@ void protect(hal::CanFrame& frame, uint8_t counter);
 // duplicated and corrupted commands are told apart and counted.
 enum class Status : uint8_t {
   kOk = 0,
-  kBadLength,   // DLC differs from the message's DBC length
-  kBadCrc,      // payload or identifier corrupted
-  kDuplicate,   // same counter as the last accepted frame
-  kStale,       // counter behind the last accepted one (an old frame)
-  kJump,        // counter too far ahead to be loss: refused, stream resynced
+  kBadLength,  // DLC differs from the message's DBC length
+  kBadCrc,     // payload or identifier corrupted
+  kDuplicate,  // same counter as the last accepted frame
+  kStale,      // counter behind the last accepted one (an old frame)
+  kJump,       // counter too far ahead to be loss: refused, stream resynced
 };
 
 // Alive-counter supervision for one command stream.
 struct CounterState {
-  bool synced = false;    // false until the first frame (or after resync())
-  uint8_t last = 0;       // counter of the last accepted frame
-  uint32_t lost = 0;      // frames inferred lost from counter gaps
+  bool synced = false;  // false until the first frame (or after resync())
+  uint8_t last = 0;     // counter of the last accepted frame
+  uint32_t lost = 0;    // frames inferred lost from counter gaps
   void resync() { synced = false; }
 };
 

@@ -27,10 +27,10 @@ struct CanFrame {
 // its recovery are events of their own).
 enum class CanEvent : uint8_t {
   kNone = 0,
-  kErrorFrame,     // an error frame or a corrupted frame was seen
+  kErrorFrame,  // an error frame or a corrupted frame was seen
   kErrorPassive,
   kBusOff,
-  kBusRecovered,   // back to error-active after bus-off or interface down/up
+  kBusRecovered,  // back to error-active after bus-off or interface down/up
   kRxOverflow,
 };
 

@@ -12,5 +12,14 @@ foreach(src ${TURBOT_TESTS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     TURBOT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  if(name STREQUAL "test_protocol_vectors")
+    add_custom_command(
+      OUTPUT ${TURBOT_GEN_DIR}/vector_dispatch.inc
+      COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/firmware/tools/gen_vector_test.py
+              ${TURBOT_DBC} ${TURBOT_GEN_DIR}/vector_dispatch.inc
+      DEPENDS ${TURBOT_DBC} ${CMAKE_SOURCE_DIR}/firmware/tools/gen_vector_test.py
+      VERBATIM)
+    target_sources(${name} PRIVATE ${TURBOT_GEN_DIR}/vector_dispatch.inc)
+  endif()
   add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 endforeach()

@@ -36,23 +36,23 @@ inline int finish(const char* suite) {
 
 #define CHECK(cond) ::check::record(static_cast<bool>(cond), __FILE__, __LINE__, #cond)
 
-#define CHECK_EQ(a, b)                                                                \
-  do {                                                                                \
-    const auto check_a_ = (a);                                                        \
-    const auto check_b_ = (b);                                                        \
-    const bool check_ok_ = check_a_ == check_b_;                                      \
-    ::check::record(check_ok_, __FILE__, __LINE__, #a " == " #b);                     \
-    if (!check_ok_)                                                                   \
-      std::printf("    %lld != %lld\n", static_cast<long long>(check_a_),             \
-                  static_cast<long long>(check_b_));                                  \
+#define CHECK_EQ(a, b)                                                    \
+  do {                                                                    \
+    const auto check_a_ = (a);                                            \
+    const auto check_b_ = (b);                                            \
+    const bool check_ok_ = check_a_ == check_b_;                          \
+    ::check::record(check_ok_, __FILE__, __LINE__, #a " == " #b);         \
+    if (!check_ok_)                                                       \
+      std::printf("    %lld != %lld\n", static_cast<long long>(check_a_), \
+                  static_cast<long long>(check_b_));                      \
   } while (0)
 
-#define CHECK_NEAR(a, b, tol)                                                         \
-  do {                                                                                \
-    const double check_a_ = static_cast<double>(a);                                   \
-    const double check_b_ = static_cast<double>(b);                                   \
-    const bool check_ok_ = std::fabs(check_a_ - check_b_) <= static_cast<double>(tol); \
-    ::check::record(check_ok_, __FILE__, __LINE__, #a " ~= " #b);                     \
-    if (!check_ok_) std::printf("    %.9g vs %.9g (tol %.3g)\n", check_a_, check_b_,   \
-                                static_cast<double>(tol));                            \
+#define CHECK_NEAR(a, b, tol)                                                                     \
+  do {                                                                                            \
+    const double check_a_ = static_cast<double>(a);                                               \
+    const double check_b_ = static_cast<double>(b);                                               \
+    const bool check_ok_ = std::fabs(check_a_ - check_b_) <= static_cast<double>(tol);            \
+    ::check::record(check_ok_, __FILE__, __LINE__, #a " ~= " #b);                                 \
+    if (!check_ok_)                                                                               \
+      std::printf("    %.9g vs %.9g (tol %.3g)\n", check_a_, check_b_, static_cast<double>(tol)); \
   } while (0)

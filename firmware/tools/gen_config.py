@@ -127,7 +127,9 @@ def gen_profile(profile: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def param_rows(profile: dict, params: dict) -> tuple[list[tuple[str, int, float, float, float]], list[str]]:
+def param_rows(
+    profile: dict, params: dict
+) -> tuple[list[tuple[str, int, float, float, float]], list[str]]:
     """Flat rows (enum name, id, min, max, default) and enum base declarations."""
     rows: list[tuple[str, int, float, float, float]] = []
     bases: list[str] = []

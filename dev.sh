@@ -1,0 +1,89 @@
+#!/usr/bin/env bash
+# The project's two entry points on a fresh machine (Debian 12, Python 3.11):
+#
+#   ./dev.sh demo   set everything up, build, and run the main job
+#   ./dev.sh test   set everything up, build (plain and ASan+UBSan), lint, and
+#                   run every test: ctest, pytest (protocol, host, firmware via
+#                   cffi, sim bus, vcan through the QEMU harness)
+#
+# Set-up is idempotent: packages are installed only when missing.
+set -euo pipefail
+cd "$(dirname "$0")"
+ROOT=$(pwd)
+
+APT_PACKAGES=(cmake ninja-build g++ libeigen3-dev clang-format can-utils iproute2 valgrind)
+JOBS=${JOBS:-2}
+
+log() { printf '\n== %s\n' "$*"; }
+
+need_root() {
+  if [ "$(id -u)" -ne 0 ]; then
+    if command -v sudo >/dev/null; then sudo "$@"; else
+      echo "dev.sh: installing system packages needs root (or sudo): $*" >&2; exit 1
+    fi
+  else "$@"; fi
+}
+
+setup_system() {
+  local missing=()
+  for p in "${APT_PACKAGES[@]}"; do
+    dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    log "installing system packages: ${missing[*]}"
+    need_root apt-get update -qq
+    need_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
+  fi
+}
+
+setup_python() {
+  if ! python3 -c "import turbot, can, cantools, cffi, numpy, pytest, matplotlib" 2>/dev/null \
+     || ! command -v ruff >/dev/null; then
+    log "installing the host package and its Python dependencies"
+    python3 -m pip install -q --disable-pip-version-check -e "host[dev,plot]"
+  fi
+}
+
+build() {  # build DIR [extra cmake args]
+  local dir=$1; shift
+  log "building firmware in $dir"
+  cmake -S . -B "$dir" -G Ninja "$@" >/dev/null
+  cmake --build "$dir" -j "$JOBS"
+}
+
+lint() {
+  log "lint: ruff check, ruff format --check, clang-format"
+  ruff check .
+  ruff format --check .
+  mapfile -t cxx < <(git ls-files 'firmware/*.cpp' 'firmware/*.h' 'firmware/*.c')
+  if [ ${#cxx[@]} -gt 0 ]; then clang-format --dry-run -Werror "${cxx[@]}"; fi
+}
+
+run_tests() {
+  setup_system
+  setup_python
+  lint
+  build build
+  log "ctest"
+  (cd build && ctest --output-on-failure -j "$JOBS")
+  build build-asan -DTURBOT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug
+  log "ctest under ASan+UBSan"
+  (cd build-asan && ctest --output-on-failure -j "$JOBS")
+  log "pytest"
+  TURBOT_SIL_LIB="$ROOT/build/firmware/libturbot_sil.so" TURBOT_BUILD_DIR="$ROOT/build" \
+    python3 -m pytest -q
+}
+
+run_demo() {
+  setup_system
+  setup_python
+  build build
+  log "bus budget of the default rates (from protocol/turbot.dbc)"
+  python3 -m turbot.cli bus-budget
+}
+
+case "${1:-}" in
+  demo) run_demo ;;
+  test) run_tests ;;
+  *) echo "usage: ./dev.sh demo | test" >&2; exit 2 ;;
+esac

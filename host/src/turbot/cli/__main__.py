@@ -1,0 +1,5 @@
+import sys
+
+from turbot.cli import main
+
+sys.exit(main())
