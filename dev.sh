@@ -37,8 +37,12 @@ setup_system() {
 }
 
 setup_python() {
-  if ! python3 -c "import turbot, can, cantools, cffi, numpy, pytest, matplotlib" 2>/dev/null \
-     || ! command -v ruff >/dev/null; then
+  # Reinstall when `turbot` resolves to another checkout (an editable install
+  # elsewhere would silently test the wrong tree).
+  local here
+  here=$(python3 -c "import turbot, can, cantools, cffi, numpy, pytest, matplotlib; \
+print(turbot.__file__)" 2>/dev/null || true)
+  if [[ "$here" != "$ROOT/host/src/turbot/"* ]] || ! command -v ruff >/dev/null; then
     log "installing the host package and its Python dependencies"
     python3 -m pip install -q --disable-pip-version-check -e "host[dev,plot]"
   fi
