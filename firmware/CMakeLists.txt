@@ -64,7 +64,9 @@ if(TURBOT_HOST_TOOLS)
     add_executable(turbot-fw ${TURBOT_APP_SOURCES})
     target_link_libraries(turbot-fw PRIVATE turbot_sim turbot_core)
     target_compile_options(turbot-fw PRIVATE ${TURBOT_CORE_WARNINGS})
+    include(${CMAKE_CURRENT_SOURCE_DIR}/app/turbot_fw.cmake)  # Linux CAN backends, --profile
   endif()
 
   add_subdirectory(tests)
+  add_subdirectory(bench)
 endif()

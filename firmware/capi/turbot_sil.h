@@ -1,0 +1,109 @@
+/* Lockstep software-in-the-loop C ABI: one Unit (the firmware core) on the
+ * plant model, a frame queue as the bus, a hand-advanced clock and a RAM NVM.
+ * Plain C declarations only (the host's cffi reads this file's declarations
+ * in ABI mode). Every step is deterministic for given options and inputs.
+ *
+ * One tick (turbot_sil_step): clock += 1000 us, unit tick (reads encoders and
+ * pots, writes duties), plant physics for 1 ms with those duties.
+ *
+ * Joint indices 0..9 (q11 q12 q13 q21 q22 q23 q31 q32 q33, insertion).
+ * Functions taking a joint return 0 / NaN for an index out of range. */
+#ifndef TURBOT_SIL_H
+#define TURBOT_SIL_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define TURBOT_SIL_JOINTS 10
+
+typedef struct turbot_sil turbot_sil;
+
+typedef struct turbot_sil_options {
+  uint64_t seed;                 /* plant noise / power-up state */
+  float elasticity_scale;        /* 1 = seed-like bending losses, 0 = ideal */
+  int32_t backlash;              /* nonzero: model the backlash dead-zone */
+  int32_t friction;              /* nonzero: model friction */
+  float initial_backbone_mm[10]; /* joint positions at power-up */
+  uint8_t node_id;               /* 1..63 */
+} turbot_sil_options;
+
+/* Fill with defaults: seed 1, scale 1, backlash and friction on, joints at
+ * 0 mm, node 1. */
+void turbot_sil_default_options(turbot_sil_options* opt);
+/* NULL when the options are invalid (node id) or the unit refused to init. */
+turbot_sil* turbot_sil_create(const turbot_sil_options* opt);
+void turbot_sil_destroy(turbot_sil* sil);
+
+/* Advance n ticks of 1 ms. */
+void turbot_sil_step(turbot_sil* sil, uint32_t ticks);
+uint64_t turbot_sil_ticks(const turbot_sil* sil);
+uint64_t turbot_sil_now_us(const turbot_sil* sil);
+
+/* CAN: 1 when queued / a frame was taken, 0 otherwise. */
+int32_t turbot_sil_inject(turbot_sil* sil, uint32_t id, uint8_t dlc, const uint8_t* data);
+int32_t turbot_sil_take_sent(turbot_sil* sil, uint32_t* id, uint8_t* dlc, uint8_t* data);
+/* Bus events as hal::CanEvent values (1 error frame, 2 error passive,
+ * 3 bus-off, 4 recovered, 5 RX overflow). */
+void turbot_sil_inject_event(turbot_sil* sil, int32_t event);
+uint32_t turbot_sil_tx_flushed(const turbot_sil* sil);
+
+/* Plant truth. */
+float turbot_sil_backbone_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_motor_side_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_motor_force_n(const turbot_sil* sil, int32_t joint);
+void turbot_sil_true_configuration(const turbot_sil* sil, float psi_out[7]);
+int32_t turbot_sil_plant_enabled(const turbot_sil* sil);
+float turbot_sil_plant_duty(const turbot_sil* sil, int32_t joint);
+/* PotFault: 0 none, 1 disconnected, 2 stuck, 3 noisy. */
+void turbot_sil_set_pot_fault(turbot_sil* sil, int32_t joint, int32_t fault);
+void turbot_sil_set_elasticity_scale(turbot_sil* sil, float scale);
+/* Power loss in the NVM: writes beyond n bytes from now are dropped
+ * (n < 0 restores power). */
+void turbot_sil_cut_nvm_after(turbot_sil* sil, int64_t bytes);
+
+/* Unit views. */
+int32_t turbot_sil_state(const turbot_sil* sil);
+int32_t turbot_sil_drives_powered(const turbot_sil* sil);
+uint16_t turbot_sil_homed_mask(const turbot_sil* sil);
+int32_t turbot_sil_fault_count(const turbot_sil* sil);
+/* i-th latched fault: code (0 when none), joint (255 = unit). */
+int32_t turbot_sil_fault_code(const turbot_sil* sil, int32_t i);
+int32_t turbot_sil_fault_joint(const turbot_sil* sil, int32_t i);
+float turbot_sil_measured_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_setpoint_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_setpoint_velocity_mm_s(const turbot_sil* sil, int32_t joint);
+float turbot_sil_command_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_effort_pct(const turbot_sil* sil, int32_t joint);
+float turbot_sil_homing_offset_mm(const turbot_sil* sil, int32_t joint);
+int32_t turbot_sil_effort_limited(const turbot_sil* sil, int32_t joint);
+int32_t turbot_sil_speed_limited(const turbot_sil* sil, int32_t joint);
+int32_t turbot_sil_target_reached(const turbot_sil* sil, int32_t joint);
+int32_t turbot_sil_watchdog_stopping(const turbot_sil* sil);
+/* Measured configuration of segment s (0..2): theta, delta, residual (mm). */
+void turbot_sil_measured_segment(const turbot_sil* sil, int32_t s, float out[3]);
+/* Receive statistics, in the order of RxStats (14 counters). */
+int32_t turbot_sil_rx_stats(const turbot_sil* sil, uint32_t* out, int32_t n);
+
+/* Parameters by flat index (turbot_params.h). write returns the DBC result
+ * code (0 OK, OUT_OF_RANGE, WRONG_STATE, PARAM_UNKNOWN). */
+int32_t turbot_sil_param_count(void);
+int32_t turbot_sil_param_index(uint16_t param_id);
+float turbot_sil_param(const turbot_sil* sil, int32_t index);
+int32_t turbot_sil_write_param(turbot_sil* sil, int32_t index, float value);
+/* Apply deferred work now (kappa spline rebuilds). */
+void turbot_sil_flush_deferred(turbot_sil* sil);
+
+/* The unit's configuration -> joint map (with its current kappa grids):
+ * psi = [theta1, delta1, theta2, delta2, theta3, delta3, q_ins]. */
+void turbot_sil_map_configuration(const turbot_sil* sil, const float psi[7], float q_out[10]);
+/* Same map on a fresh default grid (kappa = r), no instance needed. */
+void turbot_sil_map_configuration_default(const float psi[7], float q_out[10]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* TURBOT_SIL_H */

@@ -1,0 +1,69 @@
+#include "core/backlash.h"
+
+#include <cmath>
+
+namespace turbot::core {
+namespace {
+
+// Commanded velocities below this are "at rest" (the shaper's velocity is
+// exact, so this only has to reject float dust).
+constexpr float kRestVelocityMmS = 1e-6f;
+
+// e^{-x} for the transition terms; beyond x = 20 it is below 2e-9 (far under
+// a float ulp of any offset here), so the transcendental is skipped: after a
+// transition this is the common case and saves two expf per joint per tick.
+float decay(float x) { return x > 20.0f ? 0.0f : std::exp(-x); }
+
+}  // namespace
+
+void BacklashCompensator::reset() {
+  direction_ = 0;
+  reversal_mm_ = 0.0f;
+  offset_at_reversal_mm_ = 0.0f;
+  offset_mm_ = 0.0f;
+  previous_s_mm_ = 0.0f;
+  primed_ = false;
+}
+
+float BacklashCompensator::update(const BacklashParams& p, float s_mm, float s_dot_mm_s) {
+  int8_t moving = 0;
+  if (s_dot_mm_s > kRestVelocityMmS) moving = 1;
+  if (s_dot_mm_s < -kRestVelocityMmS) moving = -1;
+  if (moving != 0 && moving != direction_) {
+    // A reversal (or the first motion): the transition starts here, from the
+    // offset in force right now.
+    direction_ = moving;
+    reversal_mm_ = primed_ ? previous_s_mm_ : s_mm;
+    offset_at_reversal_mm_ = offset_mm_;
+  }
+
+  float offset = 0.0f;
+  switch (p.mode) {
+    case BacklashMode::kOff:
+      offset = 0.0f;
+      break;
+    case BacklashMode::kSign:
+      if (direction_ > 0) offset = p.lambda_pos_mm;
+      if (direction_ < 0) offset = -p.lambda_neg_mm;
+      break;
+    case BacklashMode::kSmooth: {
+      if (direction_ == 0) break;
+      const float d = std::fabs(s_mm - reversal_mm_);
+      const float c = offset_at_reversal_mm_;
+      if (direction_ > 0) {
+        const float span = p.lambda_pos_mm - c;
+        offset = c + (span + decay(p.a1_per_mm * d) - (1.0f + span) * decay(p.a2_per_mm * d));
+      } else {
+        const float span = c + p.lambda_neg_mm;
+        offset = c - (span + decay(p.a3_per_mm * d) - (1.0f + span) * decay(p.a4_per_mm * d));
+      }
+      break;
+    }
+  }
+  offset_mm_ = offset;
+  previous_s_mm_ = s_mm;
+  primed_ = true;
+  return offset;
+}
+
+}  // namespace turbot::core

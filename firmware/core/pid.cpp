@@ -1,0 +1,56 @@
+#include "core/pid.h"
+
+#include <cmath>
+
+namespace turbot::core {
+namespace {
+
+constexpr float kTwoPi = 6.28318530718f;
+
+float clamp_abs(float x, float limit) { return x > limit ? limit : (x < -limit ? -limit : x); }
+
+}  // namespace
+
+void Pid::reset(float measured_mm) {
+  integrator_pct_ = 0.0f;
+  error_mm_ = 0.0f;
+  previous_measured_mm_ = measured_mm;
+  velocity_mm_s_ = 0.0f;
+  primed_ = true;
+}
+
+PidOutput Pid::update(const PidGains& g, float target_mm, float target_velocity_mm_s,
+                      float measured_mm, float dt_s) {
+  if (!primed_) reset(measured_mm);
+  const float limit = g.effort_limit_pct < 0.0f ? 0.0f : g.effort_limit_pct;
+
+  // First-order low-pass on the differentiated measurement (bilinear-free
+  // exponential form: alpha = dt / (tau + dt) is stable for any dt > 0).
+  const float tau_s = 1.0f / (kTwoPi * (g.kd_filter_hz > 0.0f ? g.kd_filter_hz : 1.0f));
+  const float alpha = dt_s / (tau_s + dt_s);
+  const float raw_velocity = (measured_mm - previous_measured_mm_) / dt_s;
+  velocity_mm_s_ += alpha * (raw_velocity - velocity_mm_s_);
+  previous_measured_mm_ = measured_mm;
+
+  error_mm_ = target_mm - measured_mm;
+  const float fixed_pct = g.kp_pct_per_mm * error_mm_ - g.kd_pct_per_mm_s * velocity_mm_s_ +
+                          g.velocity_ff_pct_per_mm_s * target_velocity_mm_s;
+
+  // Conditional integration: take the step unless it would push an already
+  // saturated output further out.
+  const float candidate = integrator_pct_ + g.ki_pct_per_mm_s * error_mm_ * dt_s;
+  const float candidate_out = fixed_pct + candidate;
+  const bool pushes_out =
+      (candidate_out > limit && error_mm_ > 0.0f) || (candidate_out < -limit && error_mm_ < 0.0f);
+  if (!pushes_out) integrator_pct_ = candidate;
+  integrator_pct_ = clamp_abs(integrator_pct_, limit);
+
+  const float unsaturated = fixed_pct + integrator_pct_;
+  PidOutput out;
+  out.effort_limited = std::fabs(unsaturated) > limit;
+  out.effort_pct = clamp_abs(unsaturated, limit);
+  out.duty = out.effort_pct * 0.01f;
+  return out;
+}
+
+}  // namespace turbot::core

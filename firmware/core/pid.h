@@ -1,0 +1,65 @@
+// Joint position loop: PID on the encoder position, one instance per joint,
+// run once per 1 ms tick. Output is an effort in percent of the supply
+// voltage (the H-bridge duty x 100), saturated at the joint's effort limit.
+//
+//   u = kp e + I - kd v_f + kff v_target,   e = target - measured
+//
+// - Derivative on the measurement (v_f = first-order filtered d(measured)/dt),
+//   so a setpoint step does not kick the output; the shaped target's velocity
+//   enters through the feedforward instead.
+// - Anti-windup by conditional integration (clamping): the integrator does not
+//   grow while the output is saturated in the direction the error pushes. We
+//   chose it over back-calculation because it needs no extra tracking time
+//   constant per joint (ten joints, four very different drives) and it freezes
+//   the integrator exactly where it was when saturation began, so a long
+//   saturated move (a jog at top speed, a stall) recovers without the overshoot
+//   a wound-up integrator causes. The integrator is also bounded to the effort
+//   limit: a larger term could never be expressed at the output.
+// - Saturation is never silent: effort_limited is reported every tick (JOINT_
+//   STATUS.effort_limit_active) and the supervisor faults on a sustained one.
+#pragma once
+
+namespace turbot::core {
+
+struct PidGains {
+  float kp_pct_per_mm = 0.0f;
+  float ki_pct_per_mm_s = 0.0f;           // pct / (mm s)
+  float kd_pct_per_mm_s = 0.0f;           // pct / (mm/s), on the measurement
+  float kd_filter_hz = 100.0f;            // derivative filter cut-off
+  float velocity_ff_pct_per_mm_s = 0.0f;  // pct / (mm/s) of target velocity
+  float effort_limit_pct = 100.0f;        // output saturation, 0..100
+};
+
+struct PidOutput {
+  float effort_pct = 0.0f;  // saturated, in [-effort_limit, +effort_limit]
+  float duty = 0.0f;        // effort_pct / 100, for hal::Motors::set_duty
+  bool effort_limited = false;
+};
+
+class Pid {
+ public:
+  // Bumpless (re)start at the current measurement: no integrator, no
+  // derivative history. Called whenever the motors are (re)enabled.
+  void reset(float measured_mm);
+
+  // Measurement coordinates moved by delta_mm (a homing offset was set): keep
+  // the integrator and the derivative history consistent, no kick.
+  void shift(float delta_mm) { previous_measured_mm_ += delta_mm; }
+
+  PidOutput update(const PidGains& gains, float target_mm, float target_velocity_mm_s,
+                   float measured_mm, float dt_s);
+
+  float integrator_pct() const { return integrator_pct_; }
+  float error_mm() const { return error_mm_; }
+  // Filtered measured velocity (the derivative path's state).
+  float velocity_mm_s() const { return velocity_mm_s_; }
+
+ private:
+  float integrator_pct_ = 0.0f;
+  float error_mm_ = 0.0f;
+  float previous_measured_mm_ = 0.0f;
+  float velocity_mm_s_ = 0.0f;
+  bool primed_ = false;
+};
+
+}  // namespace turbot::core

@@ -1,0 +1,459 @@
+#include "core/unit.h"
+
+#include <cmath>
+
+#include "core/codes.h"
+#include "core/node.h"
+#include "core/units.h"
+#include "turbot_profile.h"
+
+namespace turbot::core {
+namespace {
+
+constexpr float kTickS = 1.0f / static_cast<float>(profile::kControlTickHz);
+constexpr uint16_t kAllJointsMask = (1u << hal::kJointCount) - 1u;
+
+}  // namespace
+
+bool Unit::init(const hal::Hal& hal, uint8_t node_id) {
+  if (hal.can == nullptr || hal.clock == nullptr || hal.motors == nullptr ||
+      hal.encoders == nullptr || hal.adc == nullptr) {
+    return false;
+  }
+  if (node_id < 1 || node_id > 63) return false;
+  hal_ = hal;
+  node_id_ = node_id;
+  // Drives off before anything else: whatever ran before us may have left
+  // them on.
+  hal_.motors->enable(false);
+  for (int j = 0; j < kJoints; ++j) hal_.motors->set_duty(j, 0.0f);
+  powered_ = false;
+  shut_down_ = false;
+  ticks_ = 0;
+  now_us_ = hal_.clock->now_us();
+  start_us_ = now_us_;
+
+  homing_ = Homing();
+  pot_monitor_ = PotEncoderMonitor();
+  faults_.clear();
+  rx_ = RxStats{};
+  counter_node_ = counter_jog_ = counter_homing_ = counter_param_ = counter_heartbeat_ =
+      counter_group_ = e2e::CounterState{};
+  for (auto& seg : slots_)
+    for (SegmentSlot& s : seg) s = SegmentSlot{};
+  watchdog_.disarm();
+  heartbeat_.disarm();
+  watchdog_stopping_ = false;
+  heartbeat_seen_ = false;
+  have_last_group_ = false;
+  for (JointLoop& jl : joints_) jl = JointLoop{};
+  last_config_ = Configuration{};
+
+  have_store_ = hal_.nvm != nullptr;
+  if (have_store_) store_.bind(*hal_.nvm);
+  state_ = NodeState::kBoot;
+  const bool store_ok = load_params();
+  flush_deferred();
+  read_sensors();
+  for (JointLoop& jl : joints_) {
+    jl.shaper.reset(jl.measured_mm);
+    jl.hold_mm = jl.measured_mm;
+    jl.command_mm = jl.measured_mm;
+  }
+  float hold[kJoints];
+  for (int j = 0; j < kJoints; ++j) hold[j] = joints_[j].measured_mm;
+  interp_.reset(hold);
+  initialized_ = true;
+  enter_state(NodeState::kPreop);
+  if (!store_ok) raise_fault(code::kParamStoreCorrupt, 255, 0.0f);
+  return true;
+}
+
+void Unit::set_loop_stats(const LoopStats& stats) { loop_stats_ = stats; }
+
+void Unit::shutdown() {
+  if (!initialized_) return;
+  hal_.motors->enable(false);
+  for (int j = 0; j < kJoints; ++j) hal_.motors->set_duty(j, 0.0f);
+  powered_ = false;
+  homing_.abort();
+  discard_motion();
+  shut_down_ = true;
+}
+
+NodeState Unit::state() const { return state_; }
+
+bool Unit::all_homed() const { return (homing_.homed_mask() & kAllJointsMask) == kAllJointsMask; }
+
+bool Unit::target_reached(int joint) const {
+  const JointLoop& jl = joints_[joint];
+  if (jl.source == SetpointSource::kStream) return interp_.holding() && jl.shaper.target_reached();
+  return jl.shaper.target_reached();
+}
+
+float Unit::soft_limit_mm(int joint) {
+  return 0.5f * profile::kJoint[joint].stroke_mm - profile::kJoint[joint].soft_limit_margin_mm;
+}
+
+float Unit::seconds_since(uint64_t since_us) const {
+  return static_cast<float>(now_us_ - since_us) * 1e-6f;
+}
+
+// ---------------------------------------------------------------- tick ----
+
+void Unit::tick() {
+  if (!initialized_ || shut_down_) return;
+  now_us_ = hal_.clock->now_us();
+  ++ticks_;
+  process_rx();  // e-stop first, then bus events and the other frames
+  run_deadlines();
+  read_sensors();
+  if (state_ == NodeState::kHoming) run_homing();
+  run_pot_monitor();
+  run_joints();
+  run_telemetry();
+  run_deferred();
+}
+
+void Unit::read_sensors() {
+  for (int j = 0; j < kJoints; ++j) {
+    JointLoop& jl = joints_[j];
+    jl.raw_mm = encoder_counts_to_mm(j, hal_.encoders->count(j));
+    jl.measured_mm = jl.raw_mm + jl.offset_mm;
+    jl.pot_raw = hal_.adc->pot_raw(j);
+  }
+}
+
+void Unit::run_deadlines() {
+  if (state_ != NodeState::kEnabled) return;
+  const auto timeout_us = static_cast<uint32_t>(params_[params::kWatchdogTimeoutMs] * 1000.0f);
+  if (!watchdog_stopping_ && watchdog_.expired(now_us_, timeout_us)) {
+    // moteus-style timeout: a controlled stop first, the fault once at rest.
+    watchdog_stopping_ = true;
+    stop_all();
+  }
+  const auto hb_timeout_us =
+      static_cast<uint32_t>(params_[params::kHostHeartbeatTimeoutMs] * 1000.0f);
+  if (heartbeat_.expired(now_us_, hb_timeout_us)) {
+    raise_fault(code::kHostLost, 255, seconds_since(heartbeat_.fed_us()) * 1000.0f);
+  }
+}
+
+void Unit::run_homing() {
+  HomingInputs in;
+  for (int j = 0; j < kJoints; ++j) {
+    const JointLoop& jl = joints_[j];
+    in.pot_raw[j] = jl.pot_raw;
+    in.encoder_raw_mm[j] = jl.raw_mm;
+    in.target_reached[j] = jl.source == SetpointSource::kJog && jl.shaper.target_reached();
+  }
+  in.now_s = seconds_since(homing_epoch_us_);
+  HomingOutputs out;
+  homing_.tick(in, out);
+  for (int j = 0; j < kJoints; ++j) {
+    JointLoop& jl = joints_[j];
+    if (out.set_offset[j]) apply_offset(j, out.offset_mm[j]);
+    if (out.move[j]) {
+      jl.source = SetpointSource::kJog;
+      jl.jog_target_mm = out.move_target_mm[j];
+      jl.jog_speed_mm_s = out.move_speed_mm_s[j];
+    } else if (jl.source == SetpointSource::kJog) {
+      // Homing no longer wants the joint moving: stop under control.
+      jl.hold_mm = jl.shaper.stopping_point_mm(jl.limits.max_accel_mm_s2, kTickS);
+      jl.source = SetpointSource::kHold;
+    }
+  }
+  if (!homing_.finished()) return;
+  for (int j = 0; j < kJoints; ++j) {
+    if ((homing_.run_mask() >> j) & 1u) send_homing_status(j);
+  }
+  pot_monitor_.reset();
+  if (homing_.failed()) {
+    const uint16_t failed = homing_.failed_mask();
+    uint8_t joint = 255;
+    for (int j = 0; j < kJoints; ++j) {
+      if ((failed >> j) & 1u) {
+        joint = static_cast<uint8_t>(j);
+        break;
+      }
+    }
+    const float value = joint < kJoints ? homing_.joint(joint).pot_minus_encoder_mm : 0.0f;
+    raise_fault(homing_.first_failure(), joint, value);
+    return;
+  }
+  enter_state(all_homed() ? NodeState::kReady : NodeState::kPreop);
+}
+
+void Unit::apply_offset(int joint, float offset_mm) {
+  // Re-express every position state of the joint in the new coordinates so
+  // nothing jumps: the joint does not move when its offset is set.
+  JointLoop& jl = joints_[joint];
+  const float delta = offset_mm - jl.offset_mm;
+  jl.offset_mm = offset_mm;
+  jl.measured_mm = jl.raw_mm + offset_mm;
+  jl.shaper.shift(delta);
+  jl.pid.shift(delta);
+  jl.backlash.reset();
+  jl.hold_mm += delta;
+  jl.jog_target_mm += delta;
+  jl.command_mm += delta;
+}
+
+void Unit::run_pot_monitor() {
+  // dVRK-style continuous check once homed (homing runs its own checks while
+  // it re-defines the offsets). The pot reads the carriage, the encoder the
+  // nut: compare the pot with the nut minus the modelled backlash offset.
+  if (state_ == NodeState::kHoming || state_ == NodeState::kBoot) return;
+  const uint16_t homed = homing_.homed_mask();
+  for (int j = 0; j < kJoints; ++j) {
+    if (((homed >> j) & 1u) == 0u) continue;
+    const JointLoop& jl = joints_[j];
+    const float pot_mm = pot_raw_to_mm(j, jl.pot_raw);
+    const float encoder_mm = jl.measured_mm - jl.backlash.offset_mm();
+    const uint8_t c = pot_monitor_.tick(j, pot_mm, encoder_mm, kTickS);
+    if (c != 0) {
+      raise_fault(c, static_cast<uint8_t>(j), pot_monitor_.error_mm(j));
+      // The position is not trustworthy any more: homing must be redone.
+      homing_.clear_homed();
+      break;
+    }
+  }
+}
+
+void Unit::run_joints() {
+  const bool supervise_travel = state_ == NodeState::kReady || state_ == NodeState::kEnabled;
+  const uint16_t homed = homing_.homed_mask();
+  for (int j = 0; j < kJoints; ++j) {
+    JointLoop& jl = joints_[j];
+    if (!powered_) {
+      // Bumpless restart: everything follows the measurement while off.
+      jl.shaper.reset(jl.measured_mm);
+      jl.pid.reset(jl.measured_mm);
+      jl.hold_mm = jl.measured_mm;
+      jl.command_mm = jl.measured_mm;
+      jl.out = PidOutput{};
+      jl.speed_limited = false;
+      hal_.motors->set_duty(j, 0.0f);
+      continue;
+    }
+    float target = jl.hold_mm;
+    float target_velocity = 0.0f;
+    ShapingLimits lim = jl.limits;
+    if (((homed >> j) & 1u) != 0u) {
+      lim.min_mm = -soft_limit_mm(j);
+      lim.max_mm = soft_limit_mm(j);
+    }
+    switch (jl.source) {
+      case SetpointSource::kHold:
+        break;
+      case SetpointSource::kJog:
+        target = jl.jog_target_mm;
+        if (jl.jog_speed_mm_s > 0.0f && jl.jog_speed_mm_s < lim.max_speed_mm_s) {
+          lim.max_speed_mm_s = jl.jog_speed_mm_s;
+        }
+        break;
+      case SetpointSource::kStream:
+        target = interp_.position_mm(j);
+        target_velocity = interp_.velocity_mm_s(j);
+        break;
+    }
+    jl.shaper.update(target, target_velocity, lim, kTickS);
+    // Only a stream can ask for more than the limit; a jog's cruise at its
+    // own requested speed is not a clamp.
+    jl.speed_limited = jl.source == SetpointSource::kStream && jl.shaper.speed_limited();
+    const float s = jl.shaper.position_mm();
+    const float s_dot = jl.shaper.velocity_mm_s();
+    const float backlash = jl.backlash.update(jl.backlash_params, s, s_dot);
+    jl.command_mm = s + backlash;
+    jl.out = jl.pid.update(jl.gains, jl.command_mm, s_dot, jl.measured_mm, kTickS);
+    hal_.motors->set_duty(j, jl.out.duty);
+
+    TripInputs trip;
+    trip.following_error_mm = jl.command_mm - jl.measured_mm;
+    trip.following_error_trip_mm = jl.following_error_trip_mm;
+    trip.following_error_latency_s = profile::kJoint[j].following_error_latency_ms * 1e-3f;
+    trip.effort_limited = jl.out.effort_limited;
+    trip.check_travel = supervise_travel && ((homed >> j) & 1u) != 0u;
+    trip.position_mm = jl.measured_mm;
+    trip.travel_limit_mm =
+        0.5f * profile::kJoint[j].stroke_mm +
+        std::fmax(jl.backlash_params.lambda_pos_mm, jl.backlash_params.lambda_neg_mm);
+    trip.velocity_mm_s = jl.pid.velocity_mm_s();
+    trip.overspeed_mm_s = kOverspeedFactor * profile::kJoint[j].max_speed_mm_s;
+    float value = 0.0f;
+    const uint8_t c = jl.trips.update(trip, kTickS, &value);
+    if (c != 0) raise_fault(c, static_cast<uint8_t>(j), value);
+  }
+  interp_.advance(kTickS);
+
+  if (watchdog_stopping_ && state_ == NodeState::kEnabled) {
+    bool all_stopped = true;
+    for (const JointLoop& jl : joints_) all_stopped = all_stopped && jl.shaper.target_reached();
+    if (all_stopped) raise_fault(code::kWatchdogTimeout, 255, seconds_since(watchdog_.fed_us()));
+  }
+}
+
+void Unit::run_deferred() {
+  // At most one spline rebuild per tick, after the control output and the
+  // telemetry of the tick are out: it never delays a duty.
+  for (int s = 0; s < 3; ++s) {
+    if (!kappa_dirty_[s]) continue;
+    map_.set_kappa(s, &params_[params::kKappa + s * KappaSpline::kKnots]);
+    kappa_dirty_[s] = false;
+    return;
+  }
+}
+
+void Unit::flush_deferred() {
+  for (int s = 0; s < 3; ++s) {
+    if (!kappa_dirty_[s]) continue;
+    map_.set_kappa(s, &params_[params::kKappa + s * KappaSpline::kKnots]);
+    kappa_dirty_[s] = false;
+  }
+}
+
+// ------------------------------------------------------ state and power ----
+
+void Unit::set_power(bool on) {
+  if (on == powered_) return;
+  if (!on) {
+    hal_.motors->enable(false);
+    for (int j = 0; j < kJoints; ++j) hal_.motors->set_duty(j, 0.0f);
+    powered_ = false;
+    return;
+  }
+  // Power on bumpless: hold exactly where each joint is.
+  for (JointLoop& jl : joints_) {
+    jl.shaper.reset(jl.measured_mm);
+    jl.pid.reset(jl.measured_mm);
+    jl.backlash.reset();
+    jl.trips.reset();
+    jl.hold_mm = jl.measured_mm;
+    jl.command_mm = jl.measured_mm;
+    jl.source = SetpointSource::kHold;
+  }
+  for (int j = 0; j < kJoints; ++j) hal_.motors->set_duty(j, 0.0f);
+  hal_.motors->enable(true);
+  powered_ = true;
+}
+
+void Unit::hold_here() {
+  for (JointLoop& jl : joints_) {
+    jl.hold_mm = jl.shaper.position_mm();
+    jl.source = SetpointSource::kHold;
+  }
+}
+
+void Unit::stop_all() {
+  for (JointLoop& jl : joints_) {
+    jl.hold_mm = jl.shaper.stopping_point_mm(jl.limits.max_accel_mm_s2, kTickS);
+    jl.source = SetpointSource::kHold;
+  }
+}
+
+void Unit::discard_motion() {
+  clear_group_slots();
+  watchdog_.disarm();
+  watchdog_stopping_ = false;
+  for (JointLoop& jl : joints_) {
+    if (jl.source != SetpointSource::kHold) {
+      jl.hold_mm = jl.shaper.position_mm();
+      jl.source = SetpointSource::kHold;
+    }
+  }
+}
+
+void Unit::enter_state(NodeState next) {
+  const NodeState previous = state_;
+  state_ = next;
+  switch (next) {
+    case NodeState::kBoot:
+    case NodeState::kPreop:
+      set_power(false);
+      discard_motion();
+      heartbeat_.disarm();
+      break;
+    case NodeState::kHoming:
+      discard_motion();
+      set_power(true);
+      break;
+    case NodeState::kReady:
+      watchdog_.disarm();
+      watchdog_stopping_ = false;
+      heartbeat_.disarm();
+      clear_group_slots();
+      set_power(true);
+      if (previous == NodeState::kEnabled) {
+        stop_all();
+      } else {
+        hold_here();
+      }
+      break;
+    case NodeState::kEnabled:
+      flush_deferred();
+      hold_here();
+      watchdog_.disarm();  // armed by the first committed group
+      watchdog_stopping_ = false;
+      have_last_group_ = false;
+      heartbeat_.arm(now_us_);
+      break;
+    case NodeState::kFault:
+      heartbeat_.disarm();
+      clear_group_slots();
+      watchdog_.disarm();
+      watchdog_stopping_ = false;
+      if (faults_.any_disable() || !powered_) {
+        set_power(false);
+      } else {
+        stop_all();
+      }
+      break;
+    case NodeState::kEstop:
+      set_power(false);
+      discard_motion();
+      heartbeat_.disarm();
+      break;
+  }
+  (void)previous;
+}
+
+void Unit::raise_fault(uint8_t c, uint8_t joint, float value) {
+  const bool fresh = faults_.raise(c, joint, value);
+  if (fresh) send_fault_report(c, joint, true, value);
+  if (fault_reaction(c) == FaultReaction::kDisable) set_power(false);
+  if (state_ == NodeState::kEstop || state_ == NodeState::kBoot) return;
+  if (state_ == NodeState::kHoming) homing_.abort();
+  if (state_ != NodeState::kFault) {
+    enter_state(NodeState::kFault);
+  } else if (fault_reaction(c) == FaultReaction::kDisable) {
+    set_power(false);
+  }
+}
+
+void Unit::clear_faults() {
+  for (int i = 0; i < faults_.count(); ++i) {
+    const LatchedFault& f = faults_.at(i);
+    send_fault_report(f.code, f.joint, false, f.value);
+  }
+  faults_.clear();
+  pot_monitor_.reset();
+  for (JointLoop& jl : joints_) jl.trips.reset();
+}
+
+void Unit::estop_now() {
+  // Drives off before anything else this tick, then make sure no stale
+  // motion can be sent or applied later (DESIGN 8: the SocketCAN TX queue
+  // hazard).
+  hal_.motors->enable(false);
+  for (int j = 0; j < kJoints; ++j) hal_.motors->set_duty(j, 0.0f);
+  powered_ = false;
+  hal_.can->flush_tx();
+  ++rx_.estops;
+  if (state_ == NodeState::kHoming) homing_.abort();
+  discard_motion();
+  const bool fresh = faults_.raise(code::kEstop, 255, 0.0f);
+  enter_state(NodeState::kEstop);
+  if (fresh) send_fault_report(code::kEstop, 255, true, 0.0f);
+}
+
+}  // namespace turbot::core

@@ -1,0 +1,80 @@
+// Parameter side of the Unit: caches derived from the flat parameter array,
+// the write path shared by PARAM_REQUEST and the C ABI, store loading.
+#include <cmath>
+
+#include "core/codes.h"
+#include "core/params_access.h"
+#include "core/unit.h"
+
+namespace turbot::core {
+namespace {
+
+bool is_kappa(int index) {
+  return index >= params::kKappa && index < params::kKappa + 3 * KappaSpline::kKnots;
+}
+
+}  // namespace
+
+void Unit::apply_joint_params(int j) {
+  JointLoop& jl = joints_[j];
+  jl.gains.kp_pct_per_mm = params_[params::kPidKp + j];
+  jl.gains.ki_pct_per_mm_s = params_[params::kPidKi + j];
+  jl.gains.kd_pct_per_mm_s = params_[params::kPidKd + j];
+  jl.gains.kd_filter_hz = params_[params::kPidKdFilterHz + j];
+  jl.gains.velocity_ff_pct_per_mm_s = params_[params::kVelocityFf + j];
+  jl.gains.effort_limit_pct = params_[params::kEffortLimitPct + j];
+  jl.limits.max_speed_mm_s = params_[params::kMaxSpeedMmS + j];
+  jl.limits.max_accel_mm_s2 = params_[params::kMaxAccelMmS2 + j];
+  jl.following_error_trip_mm = params_[params::kFollowingErrorTripMm + j];
+  jl.backlash_params.mode =
+      static_cast<BacklashMode>(static_cast<int>(params_[params::kBacklashMode + j]));
+  jl.backlash_params.lambda_pos_mm = params_[params::kBacklashLambdaPosMm + j];
+  jl.backlash_params.lambda_neg_mm = params_[params::kBacklashLambdaNegMm + j];
+  jl.backlash_params.a1_per_mm = params_[params::kBacklashA1PerMm + j];
+  jl.backlash_params.a2_per_mm = params_[params::kBacklashA2PerMm + j];
+  jl.backlash_params.a3_per_mm = params_[params::kBacklashA3PerMm + j];
+  jl.backlash_params.a4_per_mm = params_[params::kBacklashA4PerMm + j];
+}
+
+void Unit::apply_all_params() {
+  for (int j = 0; j < kJoints; ++j) apply_joint_params(j);
+  for (bool& d : kappa_dirty_) d = true;
+}
+
+void Unit::after_param_write(int index) {
+  if (is_kappa(index)) {
+    kappa_dirty_[(index - params::kKappa) / KappaSpline::kKnots] = true;
+    return;
+  }
+  // Per-joint parameters: index = base + joint, bases 10 apart after the scalars.
+  if (index >= params::kPidKp && index < params::kKappa) {
+    apply_joint_params((index - params::kPidKp) % kJoints);
+  }
+}
+
+uint8_t Unit::write_param(int index, float value) {
+  if (index < 0 || index >= params::kCount) return code::kParamUnknown;
+  const uint8_t c = check_param(index, value);
+  if (c != code::kOk) return c;
+  // The kappa grid shapes the joint map: never change it under a motion.
+  if (is_kappa(index) && (state_ == NodeState::kEnabled || state_ == NodeState::kHoming)) {
+    return code::kWrongState;
+  }
+  params_[index] = value;
+  after_param_write(index);
+  return code::kOk;
+}
+
+bool Unit::load_params() {
+  bool ok = true;
+  if (have_store_) {
+    const LoadResult r = store_.load(params_);
+    ok = r != LoadResult::kDefaults;
+  } else {
+    load_defaults(params_);
+  }
+  apply_all_params();
+  return ok;
+}
+
+}  // namespace turbot::core

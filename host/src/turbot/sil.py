@@ -1,0 +1,464 @@
+"""Lockstep software-in-the-loop: the firmware core on the plant model, in-process.
+
+The C ABI of ``firmware/capi/turbot_sil.h`` is loaded with cffi in ABI mode (no
+compiler needed at import). The library is found through the environment
+variable ``TURBOT_SIL_LIB`` or at ``build/firmware/libturbot_sil.so`` under the
+repository root; :class:`SilLibraryMissingError` says how to build it otherwise.
+
+:class:`SilUnit` wraps one instance: ``step()`` advances 1 ms ticks, ``send()``
+encodes a DBC message (E2E protected, counters kept per message), ``recv()``
+returns the decoded frames the unit sent, and the truth accessors read the
+plant (the "magnetic tracker" of the seed included).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cffi
+
+from turbot._paths import repo_root
+from turbot.protocol import Codec, Decoded
+
+JOINTS = 10
+TICK_S = 1e-3
+
+# The plain C declarations of firmware/capi/turbot_sil.h (kept in step with it;
+# test_sil_abi checks every name here resolves in the built library).
+CDEF = """
+typedef struct turbot_sil turbot_sil;
+typedef struct turbot_sil_options {
+  uint64_t seed;
+  float elasticity_scale;
+  int32_t backlash;
+  int32_t friction;
+  float initial_backbone_mm[10];
+  uint8_t node_id;
+} turbot_sil_options;
+void turbot_sil_default_options(turbot_sil_options* opt);
+turbot_sil* turbot_sil_create(const turbot_sil_options* opt);
+void turbot_sil_destroy(turbot_sil* sil);
+void turbot_sil_step(turbot_sil* sil, uint32_t ticks);
+uint64_t turbot_sil_ticks(const turbot_sil* sil);
+uint64_t turbot_sil_now_us(const turbot_sil* sil);
+int32_t turbot_sil_inject(turbot_sil* sil, uint32_t id, uint8_t dlc, const uint8_t* data);
+int32_t turbot_sil_take_sent(turbot_sil* sil, uint32_t* id, uint8_t* dlc, uint8_t* data);
+void turbot_sil_inject_event(turbot_sil* sil, int32_t event);
+uint32_t turbot_sil_tx_flushed(const turbot_sil* sil);
+float turbot_sil_backbone_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_motor_side_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_motor_force_n(const turbot_sil* sil, int32_t joint);
+void turbot_sil_true_configuration(const turbot_sil* sil, float psi_out[7]);
+int32_t turbot_sil_plant_enabled(const turbot_sil* sil);
+float turbot_sil_plant_duty(const turbot_sil* sil, int32_t joint);
+void turbot_sil_set_pot_fault(turbot_sil* sil, int32_t joint, int32_t fault);
+void turbot_sil_set_elasticity_scale(turbot_sil* sil, float scale);
+void turbot_sil_cut_nvm_after(turbot_sil* sil, int64_t bytes);
+int32_t turbot_sil_state(const turbot_sil* sil);
+int32_t turbot_sil_drives_powered(const turbot_sil* sil);
+uint16_t turbot_sil_homed_mask(const turbot_sil* sil);
+int32_t turbot_sil_fault_count(const turbot_sil* sil);
+int32_t turbot_sil_fault_code(const turbot_sil* sil, int32_t i);
+int32_t turbot_sil_fault_joint(const turbot_sil* sil, int32_t i);
+float turbot_sil_measured_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_setpoint_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_setpoint_velocity_mm_s(const turbot_sil* sil, int32_t joint);
+float turbot_sil_command_mm(const turbot_sil* sil, int32_t joint);
+float turbot_sil_effort_pct(const turbot_sil* sil, int32_t joint);
+float turbot_sil_homing_offset_mm(const turbot_sil* sil, int32_t joint);
+int32_t turbot_sil_effort_limited(const turbot_sil* sil, int32_t joint);
+int32_t turbot_sil_speed_limited(const turbot_sil* sil, int32_t joint);
+int32_t turbot_sil_target_reached(const turbot_sil* sil, int32_t joint);
+int32_t turbot_sil_watchdog_stopping(const turbot_sil* sil);
+void turbot_sil_measured_segment(const turbot_sil* sil, int32_t s, float out[3]);
+int32_t turbot_sil_rx_stats(const turbot_sil* sil, uint32_t* out, int32_t n);
+int32_t turbot_sil_param_count(void);
+int32_t turbot_sil_param_index(uint16_t param_id);
+float turbot_sil_param(const turbot_sil* sil, int32_t index);
+int32_t turbot_sil_write_param(turbot_sil* sil, int32_t index, float value);
+void turbot_sil_flush_deferred(turbot_sil* sil);
+void turbot_sil_map_configuration(const turbot_sil* sil, const float psi[7], float q_out[10]);
+void turbot_sil_map_configuration_default(const float psi[7], float q_out[10]);
+"""
+
+RX_STAT_NAMES = (
+    "frames",
+    "accepted",
+    "bad_length",
+    "bad_crc",
+    "stale_counter",
+    "duplicate_counter",
+    "incomplete_group",
+    "refused",
+    "unknown_id",
+    "other_node",
+    "estops",
+    "bus_errors",
+    "bus_off",
+    "tx_dropped",
+)
+
+NODE_STATES = ("BOOT", "PREOP", "HOMING", "READY", "ENABLED", "FAULT", "ESTOP")
+POT_FAULTS = {"none": 0, "disconnected": 1, "stuck": 2, "noisy": 3}
+CAN_EVENTS = {"error_frame": 1, "error_passive": 2, "bus_off": 3, "recovered": 4, "rx_overflow": 5}
+CONFIG_GROUP = ("CONFIG_SETPOINT_SEG1", "CONFIG_SETPOINT_SEG2", "CONFIG_SETPOINT_SEG3")
+
+_ffi = cffi.FFI()
+_ffi.cdef(CDEF)
+_lib: Any = None
+
+
+class SilLibraryMissingError(RuntimeError):
+    """libturbot_sil.so is not built (or not where it was looked for)."""
+
+
+def library_path() -> Path:
+    """Where the SIL library is expected (TURBOT_SIL_LIB overrides)."""
+    env = os.environ.get("TURBOT_SIL_LIB")
+    if env:
+        return Path(env)
+    return repo_root() / "build" / "firmware" / "libturbot_sil.so"
+
+
+def load_library() -> Any:
+    """Open the SIL library once; a clear error when it is missing."""
+    global _lib
+    if _lib is not None:
+        return _lib
+    path = library_path()
+    if not path.is_file():
+        raise SilLibraryMissingError(
+            f"{path} does not exist: build it with `cmake -S . -B build -G Ninja && "
+            "cmake --build build` from the repository root, or point TURBOT_SIL_LIB at it"
+        )
+    _lib = _ffi.dlopen(str(path))
+    return _lib
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A frame the unit sent, decoded, with the tick count when it was taken."""
+
+    tick: int
+    id: int
+    data: bytes
+    name: str
+    signals: dict[str, Any]
+
+
+def map_configuration_default(psi: Sequence[float]) -> list[float]:
+    """The firmware's configuration -> joint map with kappa = r (Eq. 4.1)."""
+    lib = load_library()
+    p = _ffi.new("float[7]", [float(v) for v in psi])
+    q = _ffi.new("float[10]")
+    lib.turbot_sil_map_configuration_default(p, q)
+    return list(q)
+
+
+class SilUnit:
+    """One firmware unit on the plant model, stepped in lockstep."""
+
+    def __init__(
+        self,
+        *,
+        seed: int = 1,
+        elasticity_scale: float = 1.0,
+        backlash: bool = True,
+        friction: bool = True,
+        initial_backbone_mm: Iterable[float] | None = None,
+        node_id: int = 1,
+        host_session: int = 1,
+    ) -> None:
+        self.lib = load_library()
+        opt = _ffi.new("turbot_sil_options*")
+        self.lib.turbot_sil_default_options(opt)
+        opt.seed = seed
+        opt.elasticity_scale = elasticity_scale
+        opt.backlash = 1 if backlash else 0
+        opt.friction = 1 if friction else 0
+        opt.node_id = node_id
+        if initial_backbone_mm is not None:
+            values = [float(v) for v in initial_backbone_mm]
+            if len(values) != JOINTS:
+                raise ValueError(f"initial_backbone_mm needs {JOINTS} values")
+            for j, v in enumerate(values):
+                opt.initial_backbone_mm[j] = v
+        handle = self.lib.turbot_sil_create(opt)
+        if handle == _ffi.NULL:
+            raise ValueError(f"the unit refused to start (node id {node_id})")
+        self._h = _ffi.gc(handle, self.lib.turbot_sil_destroy)
+        self.node_id = node_id
+        self.codec = Codec(node_id)
+        self.counters: dict[str, int] = {}
+        self.host_session = host_session
+        self.frames: list[Frame] = []
+        self.heartbeat_period_ticks = 0  # 0: no automatic host heartbeat
+        self._id = _ffi.new("uint32_t*")
+        self._dlc = _ffi.new("uint8_t*")
+        self._buf = _ffi.new("uint8_t[8]")
+
+    # ------------------------------------------------------------ time --
+    @property
+    def ticks(self) -> int:
+        return int(self.lib.turbot_sil_ticks(self._h))
+
+    @property
+    def time_s(self) -> float:
+        return self.ticks * TICK_S
+
+    def step(self, ticks: int = 1, *, chunk: int = 50) -> None:
+        """Advance `ticks` 1 ms ticks, collecting sent frames every `chunk` ticks.
+
+        With heartbeat_period_ticks > 0 a HOST_HEARTBEAT is sent at that period
+        (like the host supervisor would).
+        """
+        left = ticks
+        while left > 0:
+            n = min(chunk, left)
+            if self.heartbeat_period_ticks > 0:
+                to_beat = self.heartbeat_period_ticks - self.ticks % self.heartbeat_period_ticks
+                n = min(n, to_beat)
+            self.lib.turbot_sil_step(self._h, n)
+            left -= n
+            self._drain()
+            if self.heartbeat_period_ticks > 0 and self.ticks % self.heartbeat_period_ticks == 0:
+                self.heartbeat()
+
+    def step_until(self, predicate, timeout_s: float, *, chunk: int = 10) -> bool:
+        """Step until predicate(self) is true (checked every `chunk` ticks)."""
+        end = self.ticks + round(timeout_s / TICK_S)
+        while self.ticks < end:
+            if predicate(self):
+                return True
+            self.step(min(chunk, end - self.ticks), chunk=chunk)
+        return bool(predicate(self))
+
+    # ------------------------------------------------------------- CAN --
+    def inject(self, frame_id: int, data: bytes) -> bool:
+        buf = _ffi.new("uint8_t[8]", list(data[:8]))
+        return bool(self.lib.turbot_sil_inject(self._h, frame_id, len(data), buf))
+
+    def next_counter(self, key: str) -> int:
+        value = self.counters.get(key, -1) + 1
+        self.counters[key] = value & 0xFF
+        return self.counters[key]
+
+    def encode(self, name: str, counter: int | None = None, **signals: Any) -> tuple[int, bytes]:
+        message = self.codec.message(name)
+        command = {"crc", "counter"} <= {s.name for s in message.signals}
+        if command and counter is None:
+            counter = self.next_counter(name)
+        return self.codec.encode(name, signals, counter=counter if command else None)
+
+    def send(self, name: str, counter: int | None = None, **signals: Any) -> tuple[int, bytes]:
+        """Encode and inject one message (E2E applied); returns (id, data)."""
+        frame_id, data = self.encode(name, counter, **signals)
+        if not self.inject(frame_id, data):
+            raise RuntimeError("the unit's RX queue is full")
+        return frame_id, data
+
+    def send_group(
+        self,
+        theta_rad: Sequence[float],
+        delta_rad: Sequence[float],
+        q_ins_mm: float,
+        *,
+        period_ms: float = 0.0,
+        counter: int | None = None,
+    ) -> int:
+        """One configuration setpoint group (SEG1..SEG3 then INS, one counter)."""
+        c = self.next_counter("CONFIG_GROUP") if counter is None else counter
+        for s, name in enumerate(CONFIG_GROUP):
+            self.send(name, counter=c, theta_rad=theta_rad[s], delta_rad=delta_rad[s])
+        self.send("CONFIG_SETPOINT_INS", counter=c, q_ins_mm=q_ins_mm, period_ms=period_ms)
+        return c
+
+    def node_control(self, command: str) -> None:
+        choices = {v: k for k, v in self.codec.choices("NODE_CONTROL", "command").items()}
+        self.send("NODE_CONTROL", command=choices[command])
+
+    def heartbeat(self, host_state: int = 1) -> None:
+        self.send("HOST_HEARTBEAT", host_state=host_state, session_id=self.host_session)
+
+    def estop(self, *, broadcast: bool = True, data: bytes = b"\x00") -> None:
+        frame_id = 0 if broadcast else self.node_id
+        if not self.inject(frame_id, data):
+            raise RuntimeError("the unit's RX queue is full")
+
+    def inject_event(self, event: str) -> None:
+        self.lib.turbot_sil_inject_event(self._h, CAN_EVENTS[event])
+
+    def _drain(self) -> None:
+        tick = self.ticks
+        while self.lib.turbot_sil_take_sent(self._h, self._id, self._dlc, self._buf):
+            data = bytes(self._buf[0 : self._dlc[0]])
+            decoded: Decoded = self.codec.decode(self._id[0], data, check_e2e=False)
+            self.frames.append(Frame(tick, self._id[0], data, decoded.name, decoded.signals))
+
+    def recv(self, name: str | None = None, *, keep: bool = False) -> list[Frame]:
+        """Frames sent by the unit since the last recv (optionally one message only)."""
+        self._drain()
+        out = [f for f in self.frames if name is None or f.name == name]
+        if not keep:
+            self.frames = [f for f in self.frames if not (name is None or f.name == name)]
+        return out
+
+    def results(self, *, keep: bool = False) -> list[dict[str, Any]]:
+        """COMMAND_RESULT signals received since the last call."""
+        return [f.signals for f in self.recv("COMMAND_RESULT", keep=keep)]
+
+    @property
+    def tx_flushed(self) -> int:
+        return int(self.lib.turbot_sil_tx_flushed(self._h))
+
+    # ----------------------------------------------------------- truth --
+    def backbone_mm(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_backbone_mm(self._h, joint))
+
+    def motor_side_mm(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_motor_side_mm(self._h, joint))
+
+    def motor_force_n(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_motor_force_n(self._h, joint))
+
+    def true_configuration(self) -> list[float]:
+        psi = _ffi.new("float[7]")
+        self.lib.turbot_sil_true_configuration(self._h, psi)
+        return list(psi)
+
+    @property
+    def plant_enabled(self) -> bool:
+        return bool(self.lib.turbot_sil_plant_enabled(self._h))
+
+    def plant_duty(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_plant_duty(self._h, joint))
+
+    def set_pot_fault(self, joint: int, fault: str) -> None:
+        self.lib.turbot_sil_set_pot_fault(self._h, joint, POT_FAULTS[fault])
+
+    def set_elasticity_scale(self, scale: float) -> None:
+        self.lib.turbot_sil_set_elasticity_scale(self._h, scale)
+
+    def cut_nvm_after(self, n_bytes: int) -> None:
+        self.lib.turbot_sil_cut_nvm_after(self._h, n_bytes)
+
+    # ------------------------------------------------------------ unit --
+    @property
+    def state(self) -> str:
+        return NODE_STATES[int(self.lib.turbot_sil_state(self._h))]
+
+    @property
+    def drives_powered(self) -> bool:
+        return bool(self.lib.turbot_sil_drives_powered(self._h))
+
+    @property
+    def homed_mask(self) -> int:
+        return int(self.lib.turbot_sil_homed_mask(self._h))
+
+    def faults(self) -> list[tuple[int, int]]:
+        n = int(self.lib.turbot_sil_fault_count(self._h))
+        return [
+            (
+                int(self.lib.turbot_sil_fault_code(self._h, i)),
+                int(self.lib.turbot_sil_fault_joint(self._h, i)),
+            )
+            for i in range(n)
+        ]
+
+    def code(self, name: str) -> int:
+        """A result/fault code by its DBC name (e.g. "SHEATH_INTERLOCK")."""
+        table = {v: k for k, v in self.codec.choices("COMMAND_RESULT", "result").items()}
+        return table[name]
+
+    def code_name(self, value: int) -> str:
+        return self.codec.choices("COMMAND_RESULT", "result").get(value, str(value))
+
+    def measured_mm(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_measured_mm(self._h, joint))
+
+    def setpoint_mm(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_setpoint_mm(self._h, joint))
+
+    def setpoint_velocity_mm_s(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_setpoint_velocity_mm_s(self._h, joint))
+
+    def command_mm(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_command_mm(self._h, joint))
+
+    def effort_pct(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_effort_pct(self._h, joint))
+
+    def homing_offset_mm(self, joint: int) -> float:
+        return float(self.lib.turbot_sil_homing_offset_mm(self._h, joint))
+
+    def effort_limited(self, joint: int) -> bool:
+        return bool(self.lib.turbot_sil_effort_limited(self._h, joint))
+
+    def speed_limited(self, joint: int) -> bool:
+        return bool(self.lib.turbot_sil_speed_limited(self._h, joint))
+
+    def target_reached(self, joint: int) -> bool:
+        return bool(self.lib.turbot_sil_target_reached(self._h, joint))
+
+    @property
+    def watchdog_stopping(self) -> bool:
+        return bool(self.lib.turbot_sil_watchdog_stopping(self._h))
+
+    def measured_segment(self, segment: int) -> tuple[float, float, float]:
+        out = _ffi.new("float[3]")
+        self.lib.turbot_sil_measured_segment(self._h, segment, out)
+        return float(out[0]), float(out[1]), float(out[2])
+
+    def rx_stats(self) -> dict[str, int]:
+        out = _ffi.new(f"uint32_t[{len(RX_STAT_NAMES)}]")
+        self.lib.turbot_sil_rx_stats(self._h, out, len(RX_STAT_NAMES))
+        return {name: int(out[i]) for i, name in enumerate(RX_STAT_NAMES)}
+
+    # ------------------------------------------------------ parameters --
+    def param_index(self, param_id: int) -> int:
+        return int(self.lib.turbot_sil_param_index(param_id))
+
+    def param(self, index: int) -> float:
+        return float(self.lib.turbot_sil_param(self._h, index))
+
+    def write_param(self, index: int, value: float) -> int:
+        return int(self.lib.turbot_sil_write_param(self._h, index, value))
+
+    def flush_deferred(self) -> None:
+        self.lib.turbot_sil_flush_deferred(self._h)
+
+    def map_configuration(self, psi: Sequence[float]) -> list[float]:
+        p = _ffi.new("float[7]", [float(v) for v in psi])
+        q = _ffi.new("float[10]")
+        self.lib.turbot_sil_map_configuration(self._h, p, q)
+        return list(q)
+
+    # --------------------------------------------------- conveniences --
+    def home(self, mask: int = 0x3FF, *, timeout_s: float = 8.0) -> bool:
+        """HOMING_COMMAND and wait for READY (or PREOP/FAULT); True when READY."""
+        self.send(
+            "HOMING_COMMAND",
+            joint_mask=mask,
+            insertion_target_valid=0,
+            insertion_target_mm=0.0,
+        )
+        self.step(2)
+        self.step_until(lambda u: u.state != "HOMING", timeout_s)
+        return self.state == "READY"
+
+    def enable(self) -> None:
+        """START (from READY) with the host heartbeat running."""
+        if self.heartbeat_period_ticks == 0:
+            self.heartbeat_period_ticks = 100
+            self.heartbeat()
+        self.node_control("START")
+        self.step(2)
+
+
+def finite(values: Iterable[float]) -> bool:
+    return all(math.isfinite(v) for v in values)

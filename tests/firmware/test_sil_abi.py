@@ -1,0 +1,44 @@
+"""The cffi declarations match the built library, and a missing library
+fails with a clear message."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from turbot import sil
+
+HEADER = Path(__file__).resolve().parents[2] / "firmware" / "capi" / "turbot_sil.h"
+
+
+def test_cdef_matches_the_header() -> None:
+    header = HEADER.read_text()
+    declared = set(re.findall(r"\b(turbot_sil_\w+)\s*\(", header))
+    in_cdef = set(re.findall(r"\b(turbot_sil_\w+)\s*\(", sil.CDEF))
+    assert declared == in_cdef
+
+
+def test_every_symbol_resolves() -> None:
+    try:
+        lib = sil.load_library()
+    except sil.SilLibraryMissingError as exc:
+        pytest.skip(f"SIL library not built: {exc}")
+    for name in re.findall(r"\b(turbot_sil_\w+)\s*\(", sil.CDEF):
+        assert getattr(lib, name) is not None
+
+
+def test_missing_library_message(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("TURBOT_SIL_LIB", str(tmp_path / "nope.so"))
+    monkeypatch.setattr(sil, "_lib", None)
+    with pytest.raises(sil.SilLibraryMissingError, match="TURBOT_SIL_LIB"):
+        sil.load_library()
+
+
+def test_bad_node_id_is_refused() -> None:
+    try:
+        sil.load_library()
+    except sil.SilLibraryMissingError as exc:
+        pytest.skip(f"SIL library not built: {exc}")
+    with pytest.raises(ValueError, match="node id"):
+        sil.SilUnit(node_id=0)
