@@ -1,0 +1,75 @@
+// The sim bus backend: a TCP client of the sim_can server (python -m sim_can
+// serve), speaking socketcand's rawmode lines. Non-blocking throughout; if
+// the server goes away the backend reports kBusOff, reconnects every
+// kRetryPeriodUs and reports kBusRecovered once frames flow again.
+//
+// Timing: frames reach the server when flush() writes them (right after the
+// tick) and are on the simulated wire from then on; frames from the bus are
+// read by service() (right before the tick). Frames not for this node are
+// dropped here, as the SocketCAN backend's kernel filter would.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "hal/linux/linux_can.h"
+
+namespace turbot::hal_linux {
+
+class SimBusCan final : public LinuxCan {
+ public:
+  explicit SimBusCan(uint8_t node_id) : LinuxCan(node_id) {}
+  ~SimBusCan() override;
+
+  // Connects and completes the handshake within timeout_ms (blocking, for
+  // start-up only). On failure returns false with a one-line reason in err.
+  // name labels this node on the server (a sim_can extension; a plain
+  // socketcand ignores it).
+  bool open(const char* host, uint16_t port, const char* bus, const char* name, int timeout_ms,
+            char* err, size_t err_size);
+  void close();
+
+  void service(uint64_t now_us) override;
+  void flush(uint64_t now_us) override;
+  // Also drops the complete lines the socket has not taken yet.
+  void flush_tx() override;
+  bool online() const override { return state_ == State::kOpen && !bus_off_; }
+  const char* describe() const override { return describe_; }
+
+  uint64_t reconnects() const { return reconnects_; }
+
+ private:
+  enum class State : uint8_t { kClosed, kConnecting, kHello, kOpening, kRawmode, kOpen };
+
+  bool start_connect(char* err, size_t err_size);
+  void step(uint64_t now_us);  // advance the connection state machine
+  void lost(const char* why, uint64_t now_us);
+  void read_socket(uint64_t now_us);
+  void handle(const char* body, size_t len, uint64_t now_us);
+  bool queue_line(const char* line, size_t len);
+  void write_socket(uint64_t now_us);
+
+  int fd_ = -1;
+  State state_ = State::kClosed;
+  uint32_t addr_be_ = 0;
+  uint16_t port_ = 0;
+  char bus_[32] = {};
+  char name_[40] = {};
+  char describe_[96] = {};
+  uint64_t retry_at_us_ = 0;
+  uint64_t lost_at_us_ = 0;
+  bool ever_open_ = false;
+  bool bus_off_ = false;  // the server said so (error class bus-off) until restarted
+  uint64_t reconnects_ = 0;
+  char last_error_[96] = {};
+
+  // Bytes from the server not yet parsed (a message can straddle reads).
+  char in_[4096];
+  size_t in_len_ = 0;
+  // Bytes to the server not yet accepted by the kernel; a line the kernel
+  // took part of is kept whole by flush_tx() (the stream would lose sync).
+  char out_[2048];
+  size_t out_len_ = 0;
+};
+
+}  // namespace turbot::hal_linux
