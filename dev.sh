@@ -4,14 +4,16 @@
 #   ./dev.sh demo   set everything up, build, and run the main job
 #   ./dev.sh test   set everything up, build (plain and ASan+UBSan), lint, and
 #                   run every test: ctest, pytest (protocol, host, firmware via
-#                   cffi, sim bus, vcan through the QEMU harness)
+#                   cffi, sim bus, HIL, CLI end to end, vcan through the QEMU
+#                   harness, the core on an emulated Cortex-M4F)
 #
 # Set-up is idempotent: packages are installed only when missing.
 set -euo pipefail
 cd "$(dirname "$0")"
 ROOT=$(pwd)
 
-APT_PACKAGES=(cmake ninja-build g++ libeigen3-dev clang-format can-utils iproute2 valgrind)
+APT_PACKAGES=(cmake ninja-build g++ libeigen3-dev clang-format can-utils iproute2 valgrind
+  gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm)
 JOBS=${JOBS:-2}
 
 log() { printf '\n== %s\n' "$*"; }
@@ -32,7 +34,8 @@ setup_system() {
   if [ ${#missing[@]} -gt 0 ]; then
     log "installing system packages: ${missing[*]}"
     need_root apt-get update -qq
-    need_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
+    need_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+      "${missing[@]}"
   fi
 }
 
@@ -66,6 +69,8 @@ lint() {
 run_tests() {
   setup_system
   setup_python
+  log "provisioning the vcan VM (QEMU, Debian kernel, initramfs; cached after the first run)"
+  bash sim_can/vcan_vm/setup.sh
   lint
   build build
   log "ctest"
@@ -75,7 +80,7 @@ run_tests() {
   (cd build-asan && ctest --output-on-failure -j "$JOBS")
   log "pytest"
   TURBOT_SIL_LIB="$ROOT/build/firmware/libturbot_sil.so" TURBOT_BUILD_DIR="$ROOT/build" \
-    python3 -m pytest -q
+    TURBOT_FW="$ROOT/build/firmware/turbot-fw" python3 -m pytest -q
 }
 
 run_demo() {
@@ -84,6 +89,8 @@ run_demo() {
   build build
   log "bus budget of the default rates (from protocol/turbot.dbc)"
   python3 -m turbot.cli bus-budget
+  log "the simulated unit homed and moved by the host, over the sim bus"
+  TURBOT_BUILD_DIR="$ROOT/build" python3 -m turbot.cli demo --out out/demo
 }
 
 case "${1:-}" in

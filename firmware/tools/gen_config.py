@@ -16,8 +16,11 @@ import sys
 import tomllib
 from pathlib import Path
 
+# The host package holds the one expansion of the parameter table.
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "host" / "src"))
+from turbot.profile import GROUP_OF_JOINT, build_parameters
+
 JOINT_GROUPS = ("seg1", "seg2", "seg3", "insertion")
-GROUP_OF_JOINT = ("seg1",) * 3 + ("seg2",) * 3 + ("seg3",) * 3 + ("insertion",)
 
 
 def camel(name: str) -> str:
@@ -50,25 +53,6 @@ def c_value(v: object) -> tuple[str, str]:
         items = ", ".join(c_float(float(e)) if t == "float" else c_value(e)[1] for e in v)
         return f"{t}[{len(v)}]", "{" + items + "}"
     raise ValueError(f"unsupported value {v!r}")
-
-
-def lookup(profile: dict, key: str) -> object:
-    node: object = profile
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            raise KeyError(f"profile has no key {key!r}")
-        node = node[part]
-    return node
-
-
-def resolve(profile: dict, v: object, group: str | None) -> float:
-    if isinstance(v, str):
-        if group is not None:
-            v = v.replace("{group}", group)
-        v = lookup(profile, v)
-    if not isinstance(v, int | float) or isinstance(v, bool):
-        raise ValueError(f"parameter value {v!r} is not a number")
-    return float(v)
 
 
 def gen_profile(profile: dict) -> str:
@@ -130,58 +114,24 @@ def gen_profile(profile: dict) -> str:
 def param_rows(
     profile: dict, params: dict
 ) -> tuple[list[tuple[str, int, float, float, float]], list[str]]:
-    """Flat rows (enum name, id, min, max, default) and enum base declarations."""
-    rows: list[tuple[str, int, float, float, float]] = []
+    """Flat rows (name, id, min, max, default) and the enum's family base indices."""
+    rows = [
+        (p.name, p.id, p.minimum, p.maximum, p.default) for p in build_parameters(profile, params)
+    ]
     bases: list[str] = []
-    for p in params.get("scalar", []):
-        bases.append(f"k{camel(p['name'])} = {len(rows)},")
-        rows.append(
-            (
-                p["name"],
-                int(p["id"]),
-                resolve(profile, p["min"], None),
-                resolve(profile, p["max"], None),
-                resolve(profile, p["default"], None),
-            )
-        )
-    for p in params.get("per_joint", []):
-        bases.append(f"k{camel(p['name'])} = {len(rows)},  // + joint index 0-9")
-        for j, g in enumerate(GROUP_OF_JOINT):
-            rows.append(
-                (
-                    f"{p['name']}[{j}]",
-                    int(p["id_base"]) + j,
-                    resolve(profile, p["min"], g),
-                    resolve(profile, p["max"], g),
-                    resolve(profile, p["default"], g),
-                )
-            )
-    kappa = profile["kappa"]
-    knots = int(kappa["theta_knots"]) * int(kappa["delta_knots"])
-    for p in params.get("kappa_grid", []):
-        bases.append(
-            f"k{camel(p['name'])} = {len(rows)},  // + segment * {knots} + it * "
-            f"{kappa['delta_knots']} + id"
-        )
-        for s in range(3):
-            for k in range(knots):
-                rows.append(
-                    (
-                        f"{p['name']}[{s}][{k}]",
-                        int(p["id_base"]) + s * int(p["segment_stride"]) + k,
-                        resolve(profile, p["min"], None),
-                        resolve(profile, p["max"], None),
-                        resolve(profile, p["default"], None),
-                    )
-                )
-    ids = [r[1] for r in rows]
-    if len(set(ids)) != len(ids):
-        raise ValueError("duplicate parameter ids")
-    if max(ids) > 0xFFF:
-        raise ValueError("parameter id beyond the 12-bit param_id signal")
-    for name, _, lo, hi, d in rows:
-        if not lo <= d <= hi:
-            raise ValueError(f"default of {name} ({d}) outside [{lo}, {hi}]")
+    seen: set[str] = set()
+    for index, p in enumerate(build_parameters(profile, params)):
+        if p.family in seen:
+            continue
+        seen.add(p.family)
+        kappa = profile["kappa"]
+        knots = int(kappa["theta_knots"]) * int(kappa["delta_knots"])
+        note = (
+            "",
+            "  // + joint index 0-9",
+            f"  // + segment * {knots} + it * {kappa['delta_knots']} + id",
+        )[p.name.count("[")]
+        bases.append(f"k{camel(p.family)} = {index},{note}")
     return rows, bases
 
 
@@ -246,8 +196,6 @@ def gen_params(profile: dict, params: dict) -> tuple[str, str]:
         "",
         "}  // namespace turbot::params",
     ]
-    if [r[1] for r in rows] != sorted(r[1] for r in rows):
-        raise ValueError("parameter ids must increase down the table (index_of relies on it)")
     return "\n".join(h) + "\n", "\n".join(c) + "\n"
 
 

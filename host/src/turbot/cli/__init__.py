@@ -3,21 +3,48 @@
 Each subcommand lives in its own module with ``register(subparsers)`` adding
 its parser and a ``run(args) -> int`` handler. User errors (a missing bus, a
 silent unit, a refused command, an unreadable file, a bad value) print one
-line on stderr and exit with a code from :mod:`turbot.cli.exitcodes`; only a
+line on stderr and exit with a code from :mod:`turbot.exitcodes`; only a
 bug shows a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Sequence
 
 from turbot import __version__
-from turbot.cli import bench_cmd, budget_cmd
-from turbot.cli.exitcodes import ExitCode, UserError
+from turbot.cli import (
+    bench_cmd,
+    budget_cmd,
+    config_cmd,
+    demo_cmd,
+    home_cmd,
+    jog_cmd,
+    move_cmd,
+    node_cmd,
+    plot_cmd,
+    record_cmd,
+    sim_cmd,
+    status_cmd,
+)
+from turbot.exitcodes import ExitCode, UserError
 
-COMMANDS = (budget_cmd, bench_cmd)
+COMMANDS = (
+    demo_cmd,
+    sim_cmd,
+    status_cmd,
+    home_cmd,
+    jog_cmd,
+    move_cmd,
+    node_cmd,
+    config_cmd,
+    record_cmd,
+    plot_cmd,
+    budget_cmd,
+    bench_cmd,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # python-can's socketcand client warns whenever a TCP read splits a message;
+    # that is transport noise, not news for the person at the CLI.
+    logging.getLogger("can.interfaces.socketcand").setLevel(logging.ERROR)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

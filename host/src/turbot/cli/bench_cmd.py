@@ -12,7 +12,7 @@ import json
 import math
 
 from turbot.bench.goals import GOALS, verdict
-from turbot.cli.exitcodes import ExitCode, UserError
+from turbot.exitcodes import ExitCode, UserError
 
 BENCHMARKS = ("core", "transport", "kinematics", "embedded", "calibration", "reliability")
 

@@ -6,7 +6,7 @@ import argparse
 import json
 
 from turbot.budget import LOAD_LIMIT_PCT, budget, format_table, scenarios, total_pct
-from turbot.cli.exitcodes import ExitCode, UserError
+from turbot.exitcodes import ExitCode, UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:

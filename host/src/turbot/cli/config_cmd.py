@@ -1,0 +1,113 @@
+"""`turbot config get|set|dump|restore|save|defaults`: the unit's parameters by name."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from turbot.cli.common import add_unit_arguments, connected
+from turbot.exitcodes import ExitCode, UserError
+from turbot.profile import Param, param_by_name, parameters
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("config", help="read and write the unit's parameters")
+    add_unit_arguments(p)
+    ops = p.add_subparsers(dest="op", metavar="OP")
+    ops.required = True
+    g = ops.add_parser("get", help="read parameters (names or families, e.g. pid_kp)")
+    g.add_argument("names", nargs="+")
+    s = ops.add_parser("set", help="write one parameter (range-checked here and by the unit)")
+    s.add_argument("name")
+    s.add_argument("value", type=float)
+    d = ops.add_parser("dump", help="every parameter as JSON (to stdout or FILE)")
+    d.add_argument("file", nargs="?")
+    r = ops.add_parser("restore", help="write every parameter of a dump back")
+    r.add_argument("file")
+    ops.add_parser("save", help="store the current parameters in non-volatile memory")
+    ops.add_parser("defaults", help="load the profile defaults (not saved until `save`)")
+    ops.add_parser("list", help="names, ranges and units (no unit needed)")
+    p.set_defaults(handler=run)
+
+
+def _select(names: list[str]) -> list[Param]:
+    out: list[Param] = []
+    for name in names:
+        family = [p for p in parameters() if p.family == name]
+        if family:
+            out.extend(family)
+            continue
+        try:
+            out.append(param_by_name(name))
+        except KeyError as exc:
+            raise UserError(str(exc.args[0]), ExitCode.USAGE) from None
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.op == "list":
+        for p in parameters():
+            print(
+                f"{p.name:<28} 0x{p.id:03X} [{p.minimum:g}, {p.maximum:g}] {p.unit:<10} "
+                f"default {p.default:g}"
+            )
+        return int(ExitCode.OK)
+    selected: list[Param] = []
+    restore: dict[str, float] = {}
+    if args.op == "get":
+        selected = _select(args.names)
+    elif args.op == "set":
+        try:
+            param = param_by_name(args.name)
+            param.check(args.value)
+        except (KeyError, ValueError) as exc:
+            raise UserError(str(exc.args[0]), ExitCode.USAGE) from None
+    elif args.op == "restore":
+        try:
+            with open(args.file) as f:
+                restore = {str(k): float(v) for k, v in json.load(f).items()}
+        except OSError as exc:
+            raise UserError(
+                f"cannot read {args.file}: {exc.strerror}", ExitCode.FILE_ERROR
+            ) from None
+        except (ValueError, AttributeError, TypeError):
+            raise UserError(
+                f"{args.file}: not a parameter dump (JSON name: value)", ExitCode.FILE_ERROR
+            ) from None
+        for name, value in restore.items():  # validate everything before writing anything
+            try:
+                param_by_name(name).check(value)
+            except (KeyError, ValueError) as exc:
+                raise UserError(f"{args.file}: {exc.args[0]}", ExitCode.USAGE) from None
+    with connected(args) as sup:
+        if args.op == "get":
+            for p in selected:
+                print(f"{p.name} = {sup.param('READ', p.id):.7g} {p.unit}")
+        elif args.op == "set":
+            value = sup.param("WRITE", param.id, args.value)
+            print(f"{param.name} = {value:.7g} {param.unit}")
+        elif args.op == "dump":
+            values = {p.name: sup.param("READ", p.id) for p in parameters()}
+            text = json.dumps(values, indent=1)
+            if args.file:
+                try:
+                    with open(args.file, "w") as f:
+                        f.write(text + "\n")
+                except OSError as exc:
+                    raise UserError(
+                        f"cannot write {args.file}: {exc.strerror}", ExitCode.FILE_ERROR
+                    ) from None
+                print(f"wrote {len(values)} parameters to {args.file}")
+            else:
+                print(text)
+        elif args.op == "restore":
+            for name, value in restore.items():
+                sup.param("WRITE", param_by_name(name).id, value)
+            print(f"restored {len(restore)} parameters (not saved: run `turbot config save`)")
+        elif args.op == "save":
+            sup.param("SAVE", 0)
+            print("parameters saved")
+        elif args.op == "defaults":
+            sup.param("DEFAULTS", 0)
+            print("defaults loaded (not saved)")
+    return int(ExitCode.OK)

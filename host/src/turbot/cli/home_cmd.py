@@ -1,0 +1,130 @@
+"""`turbot home`: potentiometer homing with a progress bar per joint."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from turbot.cli.common import add_unit_arguments, connected, progress_bar
+from turbot.errors import describe
+from turbot.exitcodes import ExitCode, UserError
+from turbot.profile import JOINT_COUNT, JOINT_NAMES
+from turbot.supervisor import NodeState, Supervisor, UnitFault
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("home", help="home all joints (or the named ones) on their potentiometers")
+    add_unit_arguments(p)
+    p.add_argument("--joints", help="comma-separated joint indices 0-9 (default: all)")
+    p.add_argument(
+        "--insertion-target",
+        type=float,
+        metavar="MM",
+        help="move the insertion stage here after homing (default: keep its place)",
+    )
+    p.add_argument("--homing-timeout", type=float, default=20.0, help="seconds (default 20)")
+    p.set_defaults(handler=run)
+
+
+def parse_joints(text: str | None) -> list[int]:
+    if not text:
+        return list(range(JOINT_COUNT))
+    try:
+        joints = sorted({int(x) for x in text.split(",") if x.strip()})
+    except ValueError:
+        raise UserError(f"--joints {text!r}: comma-separated numbers 0-9", ExitCode.USAGE) from None
+    bad = [j for j in joints if not 0 <= j < JOINT_COUNT]
+    if bad or not joints:
+        raise UserError(f"--joints {text!r}: joints are 0-9", ExitCode.USAGE)
+    return joints
+
+
+def home(
+    sup: Supervisor,
+    joints: list[int],
+    insertion_target: float | None,
+    timeout_s: float,
+    show: bool = True,
+) -> dict[int, dict]:
+    """Run homing; returns the final HOMING_STATUS of each joint."""
+    mask = sum(1 << j for j in joints)
+    signals = {
+        "joint_mask": mask,
+        "insertion_target_valid": int(insertion_target is not None),
+        "insertion_target_mm": insertion_target or 0.0,
+    }
+    sup.homing.clear()
+    sup.command("HOMING_COMMAND", signals, what="homing")
+    start = time.monotonic()
+    last_draw = 0.0
+    done_phases = (5, 6)  # DONE, FAILED (HOMING_STATUS.phase)
+    sup.wait_for(lambda: sup.status.state == NodeState.HOMING, 1.0)  # next heartbeat
+    while True:
+        # The heartbeat (state, homed mask) is authoritative: a slow host may miss
+        # some HOMING_STATUS frames, which only add per-joint detail.
+        state = sup.status.state
+        statuses_done = all(sup.homing.get(j, {}).get("phase") in done_phases for j in joints)
+        mask_done = sup.status.homed_mask & mask == mask
+        if state != NodeState.HOMING and (statuses_done or mask_done):
+            break
+        if state in (NodeState.FAULT, NodeState.ESTOP):
+            break
+        if time.monotonic() - start > timeout_s:
+            raise UnitFault(
+                f"homing did not finish within {timeout_s:g} s (unit {sup.state_name()})"
+            )
+        if show and time.monotonic() - last_draw > 0.25:
+            _draw(sup, joints)
+            last_draw = time.monotonic()
+        time.sleep(0.02)
+    if show:
+        _draw(sup, joints, final=True)
+    out = {}
+    for j in joints:
+        h = dict(sup.homing.get(j, {}))
+        h["ok"] = bool(sup.status.homed_mask >> j & 1) and int(h.get("result", 0)) == 0
+        out[j] = h
+    return out
+
+
+def _draw(sup: Supervisor, joints: list[int], final: bool = False) -> None:
+    names = sup.codec.choices("HOMING_STATUS", "phase")
+    parts = []
+    for j in joints:
+        h = sup.homing.get(j, {})
+        pct = float(h.get("progress_pct", 0.0)) / 100.0
+        parts.append(
+            f"{JOINT_NAMES[j]:<5} {progress_bar(pct, 16)} {names.get(int(h.get('phase', 0)), '?')}"
+        )
+    if sys.stdout.isatty() and not final:
+        print("\x1b[2J\x1b[H" + "\n".join(parts), flush=True)
+    elif final or not sys.stdout.isatty():
+        done = sum(1 for j in joints if sup.status.homed_mask >> j & 1)
+        pct = sum(float(sup.homing.get(j, {}).get("progress_pct", 0.0)) for j in joints)
+        print(
+            f"homing: {progress_bar(pct / 100.0 / len(joints))}, {done}/{len(joints)} joints done",
+            flush=True,
+        )
+
+
+def run(args: argparse.Namespace) -> int:
+    joints = parse_joints(args.joints)
+    with connected(args) as sup:
+        result = home(sup, joints, args.insertion_target, args.homing_timeout)
+        print(f"{'joint':<6} {'result':<8} {'offset mm':>11} {'pot-enc um':>11}")
+        failed = False
+        for j, h in result.items():
+            code = int(h.get("result", 0))
+            ok = h["ok"]
+            failed |= not ok
+            print(
+                f"{JOINT_NAMES[j]:<6} {'ok' if ok else 'FAILED':<8} {h.get('offset_mm', 0):>11.5f} "
+                f"{h.get('pot_minus_encoder_um', 0):>11.1f}" + ("" if ok else f"  {describe(code)}")
+            )
+        print(f"unit is {sup.state_name()}")
+        if failed or sup.status.state != NodeState.READY:
+            for f in sup.faults:
+                print(f"fault: {f.words()}")
+            return int(ExitCode.UNIT_FAULT)
+    return int(ExitCode.OK)

@@ -1,0 +1,113 @@
+"""`turbot status`: live table of the unit (or --once / --json for scripts)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+from turbot.cli.common import add_unit_arguments, connected
+from turbot.errors import describe
+from turbot.exitcodes import ExitCode
+from turbot.profile import JOINT_COUNT, JOINT_NAMES
+from turbot.supervisor import Supervisor
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("status", help="live status of the unit")
+    add_unit_arguments(p)
+    p.add_argument("--once", action="store_true", help="print one snapshot and exit")
+    p.add_argument("--json", action="store_true", help="one JSON snapshot (implies --once)")
+    p.add_argument("--period", type=float, default=0.5, help="refresh period in s (live mode)")
+    p.set_defaults(handler=run)
+
+
+def snapshot(sup: Supervisor) -> dict:
+    t = sup.telemetry
+    joints = []
+    for j in range(JOINT_COUNT):
+        flags = t.latest_flags[j]
+        joints.append(
+            {
+                "joint": j,
+                "name": JOINT_NAMES[j],
+                "position_mm": _num(t.latest_position_mm[j]),
+                "velocity_mm_s": _num(t.latest_velocity_mm_s[j]),
+                "effort_pct": _num(t.latest_effort_pct[j]),
+                "homed": bool(sup.status.homed_mask >> j & 1),
+                "limits_active": [
+                    k
+                    for k in ("soft_limit_active", "speed_limit_active", "effort_limit_active")
+                    if flags.get(k)
+                ],
+                **{k: bool(v) for k, v in flags.items() if k not in ("homed",)},
+            }
+        )
+    cfg = t.latest_config
+    return {
+        "node_id": sup.node_id,
+        "state": sup.state_name(),
+        "fault": describe(sup.status.fault_code) if sup.status.fault_code else None,
+        "latched_faults": sup.status.latched_faults,
+        "uptime_s": sup.status.uptime_s,
+        "homed_mask": sup.status.homed_mask,
+        "configuration_deg": [_num(math.degrees(x)) if math.isfinite(x) else None for x in cfg],
+        "diag": sup.status.diag,
+        "joints": joints,
+        "recent_faults": [f.words() for f in sup.faults[-5:]],
+    }
+
+
+def _num(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def render(s: dict) -> str:
+    lines = [
+        f"unit {s['node_id']}: {s['state']}   uptime {s['uptime_s']:.1f} s   "
+        f"homed {bin(s['homed_mask']).count('1')}/10",
+        f"fault: {s['fault'] or 'none'}   latched: {s['latched_faults']}",
+        f"{'joint':<6} {'pos mm':>10} {'vel mm/s':>9} {'effort%':>8} {'homed':>5}  limits",
+    ]
+    for j in s["joints"]:
+        pos = "-" if j["position_mm"] is None else f"{j['position_mm']:10.5f}"
+        vel = "-" if j["velocity_mm_s"] is None else f"{j['velocity_mm_s']:9.3f}"
+        eff = "-" if j["effort_pct"] is None else f"{j['effort_pct']:8.0f}"
+        lines.append(
+            f"{j['name']:<6} {pos:>10} {vel:>9} {eff:>8} {'yes' if j['homed'] else 'no':>5}  "
+            f"{','.join(a.replace('_active', '') for a in j['limits_active']) or '-'}"
+        )
+    cfg = s["configuration_deg"]
+    if all(c is not None for c in cfg):
+        lines.append(
+            "config deg: "
+            + "  ".join(
+                f"th{i + 1}={cfg[2 * i]:.2f} de{i + 1}={cfg[2 * i + 1]:.2f}" for i in range(3)
+            )
+        )
+    d = s["diag"]
+    if d:
+        lines.append(
+            f"loop: jitter max {d.get('jitter_us_max', 0):.0f} us, p99 "
+            f"{d.get('jitter_us_p99', 0):.0f} us, missed {d.get('missed_deadlines', 0):.0f}; "
+            f"rejected frames {d.get('rx_rejected', 0):.0f}"
+        )
+    for f in s["recent_faults"]:
+        lines.append(f"  fault event: {f}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    with connected(args, passive=True) as sup:
+        # one full joint-status round after the heartbeat
+        sup.wait_for(lambda: all(math.isfinite(x) for x in sup.telemetry.latest_position_mm), 0.5)
+        if args.json:
+            print(json.dumps(snapshot(sup), indent=2))
+            return int(ExitCode.OK)
+        if args.once:
+            print(render(snapshot(sup)))
+            return int(ExitCode.OK)
+        while True:
+            print("\x1b[2J\x1b[H" + render(snapshot(sup)), flush=True)
+            time.sleep(args.period)

@@ -1,0 +1,529 @@
+"""Supervision of a unit over any python-can bus.
+
+One receive thread decodes every frame of the unit (via the DBC) into the
+latest state, joint and configuration telemetry (numpy), faults and the
+answers to pending commands; one thread sends the host heartbeat. Commands
+wait for the unit's COMMAND_RESULT (or PARAM_RESPONSE) with a timeout and
+return, or raise :class:`Refused` carrying the unit's code in words. The
+:class:`SetpointStreamer` sends configuration groups on absolute deadlines and
+accounts for its own lateness.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import math
+import random
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+import numpy as np
+
+from turbot.errors import describe, error_name
+from turbot.exitcodes import ExitCode, UserError
+from turbot.profile import JOINT_COUNT
+from turbot.protocol import Codec, ProtocolError, function_of, node_of
+
+HEARTBEAT_FUNCTION = 16  # UNIT_HEARTBEAT, from the DBC's identifier layout
+
+
+class NoUnit(UserError):  # noqa: N818 - reads as a sentence: raise NoUnit(...)
+    def __init__(self, message: str) -> None:
+        super().__init__(message, ExitCode.NO_UNIT)
+
+
+class Refused(UserError):  # noqa: N818
+    """The unit refused a command; ``code`` is the DBC error code."""
+
+    def __init__(self, what: str, code: int, detail: int = 255) -> None:
+        where = "" if detail == 255 else f" (joint/segment {detail})"
+        super().__init__(f"{what} refused: {describe(code)}{where}", ExitCode.REFUSED)
+        self.error_code = code  # the unit's DBC code; .code stays the exit code
+        self.name = error_name(code)
+        self.detail = detail
+
+
+class UnitFault(UserError):  # noqa: N818
+    def __init__(self, message: str) -> None:
+        super().__init__(message, ExitCode.UNIT_FAULT)
+
+
+class NodeState(enum.IntEnum):
+    """Values of UNIT_HEARTBEAT.state (checked against the DBC in the tests)."""
+
+    BOOT = 0
+    PREOP = 1
+    HOMING = 2
+    READY = 3
+    ENABLED = 4
+    FAULT = 5
+    ESTOP = 6
+
+
+@dataclass
+class UnitStatus:
+    state: NodeState | None = None
+    fault_code: int = 0
+    homed_mask: int = 0
+    latched_faults: int = 0
+    uptime_s: float = 0.0
+    last_heartbeat: float = 0.0  # host monotonic time
+    diag: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class FaultEvent:
+    time: float
+    code: int
+    joint: int
+    active: bool
+    value: float
+
+    def words(self) -> str:
+        joint = "unit" if self.joint == 255 else f"joint {self.joint}"
+        state = "raised" if self.active else "cleared"
+        return f"{describe(self.code)} [{joint}, {state}, value {self.value:g}]"
+
+
+class Telemetry:
+    """Growing numpy arrays of joint and configuration status."""
+
+    def __init__(self, capacity: int = 4096) -> None:
+        self._lock = threading.Lock()
+        self.joint_t = np.zeros((capacity,), dtype=float)
+        self.joint = np.zeros((capacity, 5))  # index, position, velocity, effort, flags
+        self.joint_n = 0
+        self.config_t = np.zeros((capacity,), dtype=float)
+        self.config = np.zeros((capacity, 4))  # segment, theta, delta, residual
+        self.config_n = 0
+        self.latest_position_mm = np.full(JOINT_COUNT, np.nan)
+        self.latest_velocity_mm_s = np.full(JOINT_COUNT, np.nan)
+        self.latest_effort_pct = np.full(JOINT_COUNT, np.nan)
+        self.latest_flags: list[dict[str, int]] = [{} for _ in range(JOINT_COUNT)]
+        self.latest_config = np.full(6, np.nan)  # theta1, delta1, ... delta3
+
+    @staticmethod
+    def _grow(t: np.ndarray, a: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+        if n < len(t):
+            return t, a
+        return np.resize(t, 2 * len(t)), np.concatenate([a, np.zeros_like(a)])
+
+    def add_joint(self, now: float, s: dict[str, Any]) -> None:
+        j = int(s["joint_index"])
+        flags = {k: int(s[k]) for k in FLAG_SIGNALS}
+        packed = sum(bit << i for i, bit in enumerate(flags.values()))
+        with self._lock:
+            self.joint_t, self.joint = self._grow(self.joint_t, self.joint, self.joint_n)
+            self.joint_t[self.joint_n] = now
+            self.joint[self.joint_n] = (
+                j,
+                s["position_mm"],
+                s["velocity_mm_s"],
+                s["effort_pct"],
+                packed,
+            )
+            self.joint_n += 1
+            self.latest_position_mm[j] = s["position_mm"]
+            self.latest_velocity_mm_s[j] = s["velocity_mm_s"]
+            self.latest_effort_pct[j] = s["effort_pct"]
+            self.latest_flags[j] = flags
+
+    def add_config(self, now: float, s: dict[str, Any]) -> None:
+        seg = int(s["segment"])
+        with self._lock:
+            self.config_t, self.config = self._grow(self.config_t, self.config, self.config_n)
+            self.config_t[self.config_n] = now
+            self.config[self.config_n] = (seg, s["theta_rad"], s["delta_rad"], s["residual_um"])
+            self.config_n += 1
+            if 1 <= seg <= 3:
+                self.latest_config[2 * (seg - 1)] = s["theta_rad"]
+                self.latest_config[2 * (seg - 1) + 1] = s["delta_rad"]
+
+    def joint_series(self, joint: int) -> tuple[np.ndarray, np.ndarray]:
+        """(time, position_mm) of one joint."""
+        with self._lock:
+            rows = self.joint[: self.joint_n]
+            mask = rows[:, 0] == joint
+            return self.joint_t[: self.joint_n][mask].copy(), rows[mask, 1].copy()
+
+
+FLAG_SIGNALS = (
+    "homed",
+    "enabled",
+    "target_reached",
+    "soft_limit_active",
+    "speed_limit_active",
+    "effort_limit_active",
+    "backlash_comp_on",
+    "pot_encoder_ok",
+)
+
+
+@dataclass
+class _Pending:
+    event: threading.Event = field(default_factory=threading.Event)
+    result: dict[str, Any] | None = None
+
+
+class Supervisor:
+    """Talks to one unit (node id) on a python-can bus."""
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        node_id: int = 1,
+        codec: Codec | None = None,
+        heartbeat_hz: float = 10.0,
+        session_id: int | None = None,
+    ) -> None:
+        self.bus = bus
+        self.codec = codec or Codec(node_id=node_id)
+        self.node_id = node_id
+        self.status = UnitStatus()
+        self.telemetry = Telemetry()
+        self.homing: dict[int, dict[str, Any]] = {}
+        self.faults: list[FaultEvent] = []
+        self.refusals: list[dict[str, Any]] = []
+        self.nodes_seen: dict[int, float] = {}
+        self.rx_errors = 0
+        self.session_id = random.randrange(1 << 16) if session_id is None else session_id
+        self.host_state = 0
+        self._counters: dict[str, int] = {}
+        self._pending: dict[tuple[int, int], _Pending] = {}
+        self._lock = threading.Lock()
+        self._send_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._changed = threading.Condition()
+        self._heartbeat_period = 1.0 / heartbeat_hz if heartbeat_hz > 0 else 0.0
+        self._threads: list[threading.Thread] = []
+
+    # --- lifecycle -----------------------------------------------------------------
+    def start(self) -> Supervisor:
+        self._threads = [threading.Thread(target=self._rx_loop, name="turbot-rx", daemon=True)]
+        if self._heartbeat_period:
+            self._threads.append(
+                threading.Thread(target=self._heartbeat_loop, name="turbot-hb", daemon=True)
+            )
+        for t in self._threads:
+            t.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=1.0)
+
+    def __enter__(self) -> Supervisor:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- sending -------------------------------------------------------------------
+    def next_counter(self, stream: str) -> int:
+        with self._lock:
+            c = self._counters.get(stream, -1)
+            c = (c + 1) & 0xFF
+            self._counters[stream] = c
+            return c
+
+    def send_raw(self, frame_id: int, data: bytes) -> None:
+        msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
+        with self._send_lock:
+            try:
+                self.bus.send(msg, timeout=0.1)
+            except can.CanError as exc:
+                raise UserError(f"cannot send on the CAN bus: {exc}", ExitCode.NO_BUS) from None
+
+    def send(self, name: str, signals: dict[str, Any], counter: int | None = None) -> int:
+        """Encode and send; returns the counter used (command frames)."""
+        message = self.codec.message(name)
+        if counter is None and {"crc", "counter"} <= {s.name for s in message.signals}:
+            counter = self.next_counter(name)
+        try:
+            frame_id, data = self.codec.encode(name, signals, counter=counter)
+        except ProtocolError as exc:
+            raise UserError(str(exc), ExitCode.USAGE) from None
+        self.send_raw(frame_id, data)
+        return -1 if counter is None else counter
+
+    def estop(self, source: int = 0, broadcast: bool = False) -> None:
+        """ESTOP at the bus's highest priority (node id, or 0 for every unit)."""
+        frame_id, data = self.codec.encode(
+            "ESTOP", {"source": source}, node_id=0 if broadcast else self.node_id
+        )
+        self.send_raw(frame_id, data)
+
+    # --- commands with acknowledgement ----------------------------------------------
+    def command(
+        self, name: str, signals: dict[str, Any], timeout_s: float = 0.5, what: str | None = None
+    ) -> dict[str, Any]:
+        """Send a command frame and wait for its COMMAND_RESULT; raise Refused on refusal."""
+        function = function_of(self.codec.message(name).frame_id)
+        counter = self.next_counter(name)
+        pending = _Pending()
+        with self._lock:
+            self._pending[(function, counter)] = pending
+        try:
+            self.send(name, signals, counter=counter)
+            if not pending.event.wait(timeout_s):
+                raise NoUnit(
+                    f"{what or name}: no answer from unit {self.node_id} within {timeout_s:g} s"
+                )
+        finally:
+            with self._lock:
+                self._pending.pop((function, counter), None)
+        result = pending.result or {}
+        if int(result.get("result", 0)) != 0:
+            raise Refused(what or name, int(result["result"]), int(result.get("detail", 255)))
+        return result
+
+    def node_control(self, command: str, timeout_s: float = 0.5) -> dict[str, Any]:
+        table = {v: k for k, v in self.codec.choices("NODE_CONTROL", "command").items()}
+        if command not in table:
+            raise UserError(f"unknown node command {command!r}", ExitCode.USAGE)
+        return self.command("NODE_CONTROL", {"command": table[command]}, timeout_s, what=command)
+
+    def param(self, op: str, param_id: int, value: float = 0.0, timeout_s: float = 0.5) -> float:
+        """READ/WRITE/SAVE/LOAD/DEFAULTS a parameter; returns the unit's value."""
+        ops = {v: k for k, v in self.codec.choices("PARAM_REQUEST", "op").items()}
+        if op not in ops:
+            raise UserError(f"unknown parameter op {op!r}", ExitCode.USAGE)
+        # The answer is PARAM_RESPONSE, or COMMAND_RESULT when the frame itself
+        # was refused (E2E: stale, duplicate, ...): wait for either.
+        keys = [
+            (function_of(self.codec.message(n).frame_id), None)
+            for n in ("PARAM_RESPONSE", "PARAM_REQUEST")
+        ]
+        counter = self.next_counter("PARAM_REQUEST")
+        pending = _Pending()
+        with self._lock:
+            for function, _ in keys:
+                self._pending[(function, counter)] = pending
+        try:
+            self.send(
+                "PARAM_REQUEST", {"op": ops[op], "param_id": param_id, "value": value}, counter
+            )
+            if not pending.event.wait(timeout_s):
+                raise NoUnit(f"parameter {op}: no answer from unit {self.node_id}")
+        finally:
+            with self._lock:
+                for function, _ in keys:
+                    self._pending.pop((function, counter), None)
+        result = pending.result or {}
+        if int(result.get("result", 0)) != 0:
+            raise Refused(f"parameter {op} 0x{param_id:03X}", int(result["result"]))
+        return float(result["value"])
+
+    # --- waiting on the unit -----------------------------------------------------------
+    def wait_for(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        with self._changed:
+            while not predicate():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._changed.wait(min(left, 0.05))
+        return True
+
+    def wait_for_unit(self, timeout_s: float = 1.0) -> UnitStatus:
+        if not self.wait_for(lambda: self.status.state is not None, timeout_s):
+            raise NoUnit(
+                f"no heartbeat from unit {self.node_id} within {timeout_s:g} s "
+                "(is the unit powered and on this bus? `turbot sim` starts a simulated one)"
+            )
+        return self.status
+
+    def wait_state(self, states: Sequence[NodeState], timeout_s: float) -> NodeState:
+        ok = self.wait_for(lambda: self.status.state in states, timeout_s)
+        if not ok:
+            raise UnitFault(
+                f"unit is {self.state_name()}, expected {'/'.join(s.name for s in states)}"
+            )
+        assert self.status.state is not None
+        return self.status.state
+
+    def state_name(self) -> str:
+        return "unknown" if self.status.state is None else self.status.state.name
+
+    def heartbeat_age_s(self) -> float:
+        return (
+            time.monotonic() - self.status.last_heartbeat
+            if self.status.last_heartbeat
+            else math.inf
+        )
+
+    # --- receiving -------------------------------------------------------------------
+    def _rx_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msg = self.bus.recv(timeout=0.05)
+            except (can.CanError, OSError, ValueError):
+                self.rx_errors += 1
+                time.sleep(0.05)
+                continue
+            if msg is None or msg.is_error_frame or msg.is_remote_frame:
+                if msg is not None and msg.is_error_frame:
+                    self.rx_errors += 1
+                continue
+            self.handle(msg.arbitration_id, bytes(msg.data), time.monotonic())
+
+    def handle(self, frame_id: int, data: bytes, now: float) -> None:
+        """Decode one received frame into the supervisor's state."""
+        if function_of(frame_id) == HEARTBEAT_FUNCTION:
+            self.nodes_seen[node_of(frame_id)] = now
+        if node_of(frame_id) != self.node_id:
+            return
+        try:
+            d = self.codec.decode(frame_id, data, check_e2e=False)
+        except ProtocolError:
+            self.rx_errors += 1
+            return
+        s = d.signals
+        if d.name == "UNIT_HEARTBEAT":
+            self.status.state = NodeState(int(s["state"]))
+            self.status.fault_code = int(s["fault_code"])
+            self.status.homed_mask = int(s["homed_mask"])
+            self.status.latched_faults = int(s["latched_faults"])
+            self.status.uptime_s = float(s["uptime_s"])
+            self.status.last_heartbeat = now
+        elif d.name == "JOINT_STATUS":
+            self.telemetry.add_joint(now, s)
+        elif d.name == "CONFIG_STATUS":
+            self.telemetry.add_config(now, s)
+        elif d.name == "HOMING_STATUS":
+            self.homing[int(s["joint_index"])] = dict(s)
+        elif d.name == "UNIT_DIAG":
+            self.status.diag = {k: float(v) for k, v in s.items()}
+        elif d.name == "FAULT_REPORT":
+            self.faults.append(
+                FaultEvent(
+                    now, int(s["code"]), int(s["joint_index"]), bool(s["active"]), float(s["value"])
+                )
+            )
+        elif d.name in ("COMMAND_RESULT", "PARAM_RESPONSE"):
+            function = (
+                int(s["command_id"])
+                if d.name == "COMMAND_RESULT"
+                else function_of(self.codec.message("PARAM_RESPONSE").frame_id)
+            )
+            with self._lock:
+                pending = self._pending.get((function, int(s["counter"])))
+            if pending is not None:
+                pending.result = dict(s)
+                pending.event.set()
+            elif int(s.get("result", 0)) != 0:
+                self.refusals.append({"time": now, **s})
+        with self._changed:
+            self._changed.notify_all()
+
+    def _heartbeat_loop(self) -> None:
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            # A bus that went away is reported by the receive side.
+            with contextlib.suppress(UserError):
+                self.send(
+                    "HOST_HEARTBEAT", {"host_state": self.host_state, "session_id": self.session_id}
+                )
+            next_t += self._heartbeat_period
+            self._stop.wait(max(0.0, next_t - time.monotonic()))
+
+
+@dataclass
+class StreamStats:
+    sent: int = 0
+    missed_deadlines: int = 0
+    lateness_s: list[float] = field(default_factory=list)
+
+    def lateness_p99_ms(self) -> float:
+        return float(np.percentile(self.lateness_s, 99) * 1e3) if self.lateness_s else 0.0
+
+
+class SetpointStreamer:
+    """Sends configuration setpoint groups at a fixed rate on absolute deadlines.
+
+    ``source(t)`` returns psi (7,) for stream time t (seconds since start), or
+    None to end the stream. A deadline missed by more than one period is
+    counted and skipped, never sent late in a burst.
+    """
+
+    def __init__(self, sup: Supervisor, rate_hz: float = 250.0) -> None:
+        if not 1.0 <= rate_hz <= 1000.0:
+            raise UserError(f"stream rate {rate_hz:g} Hz outside 1..1000", ExitCode.USAGE)
+        self.sup = sup
+        self.rate_hz = rate_hz
+        self.period_s = 1.0 / rate_hz
+        self.stats = StreamStats()
+        self.sent_t: list[float] = []
+        self.sent_psi: list[np.ndarray] = []
+
+    def send_group(self, psi: Sequence[float]) -> int:
+        """Send one group SEG1..SEG3, INS with one counter; returns the counter."""
+        if len(psi) != 7 or not all(math.isfinite(float(x)) for x in psi):
+            raise UserError("a configuration setpoint is 7 finite numbers", ExitCode.USAGE)
+        counter = self.sup.next_counter("CONFIG_SETPOINT")
+        frames = []
+        try:
+            for seg in range(3):
+                theta = float(psi[2 * seg])
+                delta = math.remainder(float(psi[2 * seg + 1]), 2 * math.pi)
+                frames.append(
+                    self.sup.codec.encode(
+                        f"CONFIG_SETPOINT_SEG{seg + 1}",
+                        {"theta_rad": theta, "delta_rad": delta},
+                        counter=counter,
+                    )
+                )
+            frames.append(
+                self.sup.codec.encode(
+                    "CONFIG_SETPOINT_INS",
+                    {"q_ins_mm": float(psi[6]), "period_ms": round(self.period_s * 1e3, 1)},
+                    counter=counter,
+                )
+            )
+        except ProtocolError as exc:
+            raise UserError(f"setpoint out of range: {exc}", ExitCode.USAGE) from None
+        for frame_id, data in frames:  # encode all first: never half a group on the bus
+            self.sup.send_raw(frame_id, data)
+        self.stats.sent += 1
+        return counter
+
+    def run(
+        self,
+        source: Callable[[float], Sequence[float] | None],
+        duration_s: float | None = None,
+        should_stop: Callable[[], bool] | None = None,
+    ) -> StreamStats:
+        start = time.monotonic()
+        k = 0
+        while True:
+            deadline = start + k * self.period_s
+            now = time.monotonic()
+            if now < deadline:
+                time.sleep(deadline - now)
+                now = time.monotonic()
+            late = now - deadline
+            if late > self.period_s:
+                skip = int(late // self.period_s)
+                self.stats.missed_deadlines += skip
+                k += skip
+                continue
+            t = k * self.period_s
+            if duration_s is not None and t > duration_s:
+                break
+            if should_stop is not None and should_stop():
+                break
+            psi = source(t)
+            if psi is None:
+                break
+            self.send_group(psi)
+            self.stats.lateness_s.append(late)
+            self.sent_t.append(now)
+            self.sent_psi.append(np.asarray(psi, dtype=float))
+            k += 1
+        return self.stats

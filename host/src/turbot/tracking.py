@@ -1,0 +1,82 @@
+"""Tracking statistics: commanded configurations against the unit's measured ones.
+
+The measured configuration is the unit's least-squares estimate from its
+encoders (CONFIG_STATUS, Eq. 4.3); the commanded one is what the host
+streamed. Both are compared at the same host time, so the figures include
+the streaming and interpolation delay; the tip error uses the forward
+kinematics of Eq. 5.1-5.4.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from turbot.kinematics import forward
+from turbot.supervisor import Telemetry
+
+
+@dataclass(frozen=True)
+class TrackingStats:
+    samples: int
+    theta_rms_deg: float
+    theta_max_deg: float
+    tip_rms_mm: float
+    tip_max_mm: float
+
+    def lines(self) -> list[str]:
+        return [
+            f"tracking over {self.samples} samples (measured vs commanded, same host time):",
+            f"  bending angle error: rms {self.theta_rms_deg:.3f} deg, "
+            f"max {self.theta_max_deg:.3f} deg",
+            f"  tip position error:  rms {self.tip_rms_mm:.3f} mm, max {self.tip_max_mm:.3f} mm",
+        ]
+
+
+def measured_config_series(tel: Telemetry) -> tuple[np.ndarray, np.ndarray]:
+    """(t, psi6) with each segment's theta/delta held between its reports."""
+    n = tel.config_n
+    rows, t = tel.config[:n], tel.config_t[:n]
+    out = np.full((n, 6), np.nan)
+    current = np.full(6, np.nan)
+    for k in range(n):
+        seg = int(rows[k, 0])
+        if 1 <= seg <= 3:
+            current[2 * (seg - 1)] = rows[k, 1]
+            current[2 * (seg - 1) + 1] = rows[k, 2]
+        out[k] = current
+    ok = np.all(np.isfinite(out), axis=1)
+    return t[ok], out[ok]
+
+
+def compare(
+    sent_t: list[float], sent_psi: list[np.ndarray], tel: Telemetry, skip_s: float = 0.2
+) -> TrackingStats:
+    mt, mpsi = measured_config_series(tel)
+    jt, jpos = tel.joint_series(9)
+    if len(mt) < 2 or len(sent_t) < 2:
+        return TrackingStats(0, math.nan, math.nan, math.nan, math.nan)
+    t0 = sent_t[0] + skip_s
+    theta_err, tip_err = [], []
+    for t, psi in zip(sent_t, sent_psi, strict=True):
+        if t < t0 or t > mt[-1]:
+            continue
+        measured = np.array([np.interp(t, mt, mpsi[:, k]) for k in range(6)])
+        q_ins = float(np.interp(t, jt, jpos)) if len(jt) else float(psi[6])
+        theta_err.extend(np.degrees(np.abs(measured[0::2] - psi[0:6:2])))
+        p_cmd, _ = forward(psi)
+        p_meas, _ = forward(np.concatenate([measured, [q_ins]]))
+        tip_err.append(float(np.linalg.norm(np.asarray(p_cmd) - np.asarray(p_meas))))
+    if not tip_err:
+        return TrackingStats(0, math.nan, math.nan, math.nan, math.nan)
+    th = np.asarray(theta_err)
+    tip = np.asarray(tip_err)
+    return TrackingStats(
+        len(tip),
+        float(np.sqrt(np.mean(th**2))),
+        float(th.max()),
+        float(np.sqrt(np.mean(tip**2))),
+        float(tip.max()),
+    )

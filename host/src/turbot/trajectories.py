@@ -1,0 +1,224 @@
+"""Configuration-space trajectories: the file format and the built-in ones.
+
+File format (CSV or JSON), angles in degrees for people, insertion in mm:
+
+- CSV: a header ``t_s,theta1_deg,delta1_deg,theta2_deg,delta2_deg,theta3_deg,
+  delta3_deg,q_ins_mm`` then one row per knot; ``#`` starts a comment line.
+- JSON: ``{"points": [{"t_s": 0, "psi_deg": [90, 0, 90, 0, 90, 0], "q_ins_mm": 0}, ...]}``.
+
+Knots need strictly increasing times; the streamer interpolates linearly
+between them at its own rate. theta = 90 deg is straight (Eq. 5.1).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from turbot.profile import segment_lengths_mm
+
+COLUMNS = (
+    "t_s",
+    "theta1_deg",
+    "delta1_deg",
+    "theta2_deg",
+    "delta2_deg",
+    "theta3_deg",
+    "delta3_deg",
+    "q_ins_mm",
+)
+STRAIGHT = np.array([math.pi / 2, 0.0, math.pi / 2, 0.0, math.pi / 2, 0.0, 0.0])
+
+
+class TrajectoryError(ValueError):
+    """A trajectory file or value that cannot be used."""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    t_s: np.ndarray  # (n,)
+    psi: np.ndarray  # (n, 7): radians and mm
+
+    def __post_init__(self) -> None:
+        if self.psi.ndim != 2 or self.psi.shape[1] != 7 or len(self.t_s) != len(self.psi):
+            raise TrajectoryError("a trajectory is n times and n x 7 configurations")
+        if len(self.t_s) < 1:
+            raise TrajectoryError("a trajectory needs at least one point")
+        if np.any(np.diff(self.t_s) <= 0):
+            raise TrajectoryError("trajectory times must increase strictly")
+        if not np.all(np.isfinite(self.psi)) or not np.all(np.isfinite(self.t_s)):
+            raise TrajectoryError("trajectory values must be finite numbers")
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1] - self.t_s[0])
+
+    def at(self, t: float) -> np.ndarray:
+        """Configuration at time t (clamped to the ends)."""
+        t = min(max(t + float(self.t_s[0]), float(self.t_s[0])), float(self.t_s[-1]))
+        return np.array([np.interp(t, self.t_s, self.psi[:, k]) for k in range(7)])
+
+    def prepend_ramp(
+        self,
+        start: np.ndarray,
+        speed_rad_s: float = 0.5,
+        speed_mm_s: float = 2.0,
+        dwell_s: float = 0.2,
+    ):
+        """A trajectory that first moves from ``start`` to this one's first point.
+
+        It then dwells there for ``dwell_s``, so the unit has arrived (its
+        shaping lags the stream) before the trajectory proper begins: after
+        homing the insertion may sit a few tens of um inside the sheath, and
+        the unit refuses any bend until it is out.
+        """
+        start = np.asarray(start, dtype=float).copy()
+        for seg in range(3):
+            # A straight segment's delta moves no backbone (q = 0 for any delta),
+            # and the unit's estimate of it is arbitrary: take the target's.
+            if abs(start[2 * seg] - math.pi / 2) < 1e-3:
+                start[2 * seg + 1] = self.psi[0, 2 * seg + 1]
+        gap = np.abs(self.psi[0] - start)
+        duration = max(float(np.max(gap[:6])) / speed_rad_s, float(gap[6]) / speed_mm_s, 0.05)
+        t = np.concatenate([[0.0, duration], self.t_s - self.t_s[0] + duration + dwell_s])
+        psi = np.vstack([start, self.psi[0], self.psi])
+        return Trajectory(t, psi)
+
+
+def _from_degrees(rows: list[list[float]]) -> Trajectory:
+    a = np.asarray(rows, dtype=float)
+    psi = np.column_stack([np.radians(a[:, 1:7]), a[:, 7]])
+    return Trajectory(a[:, 0], psi)
+
+
+def load(path: str | Path) -> Trajectory:
+    """Read a CSV or JSON trajectory; errors name the file and the line."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise TrajectoryError(f"cannot read {p}: {exc.strerror}") from None
+    if p.suffix.lower() == ".json":
+        try:
+            doc = json.loads(text)
+            rows = [
+                [float(pt["t_s"]), *map(float, pt["psi_deg"]), float(pt.get("q_ins_mm", 0.0))]
+                for pt in doc["points"]
+            ]
+        except (ValueError, KeyError, TypeError) as exc:
+            raise TrajectoryError(f"{p}: not a trajectory JSON ({exc})") from None
+        if any(len(r) != 8 for r in rows):
+            raise TrajectoryError(f"{p}: psi_deg must have 6 angles")
+        return _from_degrees(rows)
+    rows = []
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    reader = csv.reader(lines)
+    header = next(reader, None)
+    if header is None or tuple(h.strip() for h in header) != COLUMNS:
+        raise TrajectoryError(f"{p}: the header must be {','.join(COLUMNS)}")
+    for n, row in enumerate(reader, start=2):
+        try:
+            values = [float(x) for x in row]
+        except ValueError:
+            raise TrajectoryError(f"{p}: row {n} has a value that is not a number") from None
+        if len(values) != 8:
+            raise TrajectoryError(f"{p}: row {n} has {len(values)} values, expected 8")
+        rows.append(values)
+    if not rows:
+        raise TrajectoryError(f"{p}: no points")
+    return _from_degrees(rows)
+
+
+def save_csv(traj: Trajectory, path: str | Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS)
+        for t, psi in zip(traj.t_s, traj.psi, strict=True):
+            w.writerow([f"{t:.6f}", *(f"{math.degrees(x):.6f}" for x in psi[:6]), f"{psi[6]:.6f}"])
+
+
+def _smooth(n: int) -> np.ndarray:
+    """0..1 with zero velocity at both ends (cosine blend)."""
+    return 0.5 - 0.5 * np.cos(np.linspace(0.0, math.pi, n))
+
+
+def bend_each_segment(max_bend_deg: float = 60.0, segment_time_s: float = 2.0) -> Trajectory:
+    """Each segment bends out to max_bend and back, in turn, in the delta = 0 plane."""
+    n = max(int(segment_time_s * 50), 4)
+    blocks = []
+    for seg in range(3):
+        s = np.concatenate([_smooth(n), _smooth(n)[::-1]])
+        psi = np.tile(STRAIGHT, (len(s), 1))
+        psi[:, 2 * seg] = math.pi / 2 - math.radians(max_bend_deg) * s
+        blocks.append(psi)
+    psi = np.vstack(blocks)
+    return Trajectory(np.arange(len(psi)) * (segment_time_s / n), psi)
+
+
+def retroflexion(duration_s: float = 4.0) -> Trajectory:
+    """Segments 1 and 2 bend to 90 deg in one plane so the tip looks back at the neck."""
+    n = max(int(duration_s * 50), 4)
+    s = np.concatenate([_smooth(n), _smooth(n)[::-1]])
+    psi = np.tile(STRAIGHT, (len(s), 1))
+    psi[:, 0] = math.pi / 2 - math.radians(75.0) * s
+    psi[:, 2] = math.pi / 2 - math.radians(75.0) * s
+    psi[:, 4] = math.pi / 2 - math.radians(30.0) * s
+    return Trajectory(np.arange(len(psi)) * (duration_s / n), psi)
+
+
+def insertion_sweep(depth_mm: float | None = None, duration_s: float = 4.0) -> Trajectory:
+    """Straight robot retracted into the sheath and back out (cases I to IV)."""
+    if depth_mm is None:
+        depth_mm = sum(segment_lengths_mm()) + 2.0
+    n = max(int(duration_s * 50), 4)
+    s = np.concatenate([_smooth(n), _smooth(n)[::-1]])
+    psi = np.tile(STRAIGHT, (len(s), 1))
+    psi[:, 6] = -depth_mm * s
+    return Trajectory(np.arange(len(psi)) * (duration_s / n), psi)
+
+
+BUILTIN = {
+    "bend": bend_each_segment,
+    "retroflexion": retroflexion,
+    "insertion": insertion_sweep,
+}
+
+
+BENT_RAD = 1e-4  # the firmware's "bent" threshold for the sheath interlock
+
+
+def check(traj: Trajectory, sample_hz: float = 100.0) -> None:
+    """Refuse, before any motion, a trajectory the unit would refuse midway.
+
+    Joint targets from the nominal map (Eq. 4.1, kappa = r) within the soft
+    limits, and no bend on a segment inside the sheath (the unit's
+    SHEATH_INTERLOCK rule, turbot.control.sheath). The unit checks again with
+    its calibrated kappa; this catches the plain mistakes without moving.
+    """
+    from turbot.control.sheath import constrained_segments
+    from turbot.kinematics import joint_positions
+    from turbot.profile import JOINT_COUNT, JOINT_NAMES, joint_limits_mm
+
+    limits = [joint_limits_mm(j) for j in range(JOINT_COUNT)]
+    lengths = segment_lengths_mm()
+    n = max(2, int(traj.duration_s * sample_hz) + 1)
+    for t in np.linspace(0.0, traj.duration_s, n):
+        psi = traj.at(float(t))
+        for seg, constrained in enumerate(constrained_segments(float(psi[6]), lengths)):
+            if constrained and abs(psi[2 * seg] - math.pi / 2) > BENT_RAD:
+                raise TrajectoryError(
+                    f"SHEATH_INTERLOCK at t = {t:.2f} s: segment {seg + 1} is inside the sheath "
+                    f"(q_ins {psi[6]:.3f} mm) and cannot bend"
+                )
+        q = joint_positions(psi)
+        for j, (lo, hi) in enumerate(limits):
+            if not lo <= q[j] <= hi:
+                raise TrajectoryError(
+                    f"SOFT_LIMIT at t = {t:.2f} s: {JOINT_NAMES[j]} would go to {q[j]:.3f} mm, "
+                    f"outside [{lo:.3f}, {hi:.3f}] mm"
+                )

@@ -1,0 +1,284 @@
+"""The `turbot` CLI as a subprocess against the simulated unit.
+
+The happy path of every command and its main refusals, each with its exit
+code and one clear line (never a traceback). Tests run in file order against
+one simulated unit, as a session would: refusals before homing, homing, then
+motion.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from turbot.exitcodes import ExitCode
+from turbot.simulation import SimulatedUnit
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def sim():
+    with SimulatedUnit() as unit:
+        yield unit
+
+
+def _env(sim) -> dict[str, str]:
+    """python-can's own environment configuration, pointing at the sim bus."""
+    k = sim.bus_kwargs()
+    return dict(
+        os.environ,
+        CAN_INTERFACE=k["interface"],
+        CAN_CHANNEL=k["channel"],
+        CAN_CONFIG=json.dumps({"host": k["host"], "port": k["port"]}),
+    )
+
+
+def turbot(sim, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "turbot.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=_env(sim),
+    )
+
+
+def assert_user_error(p: subprocess.CompletedProcess, code: ExitCode, words: str) -> None:
+    assert p.returncode == code, (p.returncode, p.stdout, p.stderr)
+    assert words in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+def test_status_once_and_json(sim):
+    p = turbot(sim, "status", "--once")
+    assert p.returncode == 0, p.stderr
+    assert "unit 1: PREOP" in p.stdout and "q_ins" in p.stdout
+    doc = json.loads(turbot(sim, "status", "--json").stdout)
+    assert doc["state"] == "PREOP" and len(doc["joints"]) == 10
+
+
+def test_jog_before_homing_is_refused(sim):
+    p = turbot(sim, "jog", "--joint", "0", "--by", "0.1")
+    assert_user_error(p, ExitCode.REFUSED, "home it first")
+
+
+def test_home_all_joints(sim):
+    p = turbot(sim, "home")
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "homing: 10/10 joints done" in p.stdout
+    assert p.stdout.count(" ok ") == 10 and "unit is READY" in p.stdout
+
+
+def test_jog_joint_segment_insertion(sim):
+    p = turbot(sim, "jog", "--joint", "1", "--by", "0.25")
+    assert p.returncode == 0, p.stderr
+    target = float(p.stdout.split("q12 at ")[1].split(" mm")[0])
+    assert target == pytest.approx(0.25, abs=0.003)  # relative to where homing left it
+    err_um = float(p.stdout.split("error ")[1].split(" um")[0])
+    assert abs(err_um) < 2.0
+    p = turbot(sim, "jog", "--joint", "1", "--to", "0")
+    assert p.returncode == 0, p.stderr
+    p = turbot(sim, "jog", "--segment", "2", "--theta", "70", "--delta", "30")
+    assert p.returncode == 0, p.stderr
+    theta = float(p.stdout.split("theta ")[1].split(" deg")[0])
+    assert theta == pytest.approx(70.0, abs=0.5)
+    p = turbot(sim, "jog", "--segment", "2", "--theta", "90", "--delta", "0")
+    assert p.returncode == 0, p.stderr
+    p = turbot(sim, "jog", "--insertion", "5")
+    assert p.returncode == 0, p.stderr
+    p = turbot(sim, "jog", "--insertion", "0")
+    assert p.returncode == 0, p.stderr
+
+
+def test_jog_beyond_soft_limit_is_refused_before_sending(sim):
+    p = turbot(sim, "jog", "--joint", "0", "--to", "3.0")
+    assert_user_error(p, ExitCode.USAGE, "outside its soft limits")
+
+
+def test_move_builtin_and_file(sim, tmp_path: Path):
+    p = turbot(sim, "move", "--builtin", "bend", timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "bending angle error" in p.stdout
+    traj = tmp_path / "t.csv"
+    traj.write_text(
+        "t_s,theta1_deg,delta1_deg,theta2_deg,delta2_deg,theta3_deg,delta3_deg,q_ins_mm\n"
+        "0,90,0,90,0,90,0,0\n1,80,45,85,0,90,0,0\n2,90,0,90,0,90,0,0\n"
+    )
+    p = turbot(sim, "move", str(traj))
+    assert p.returncode == 0, p.stdout + p.stderr
+
+
+def test_move_beyond_limits_is_refused(sim, tmp_path: Path):
+    # 150 deg of bend on segment 1 needs 4.5 mm of backbone travel: beyond 4.7/2 mm.
+    traj = tmp_path / "far.csv"
+    traj.write_text(
+        "t_s,theta1_deg,delta1_deg,theta2_deg,delta2_deg,theta3_deg,delta3_deg,q_ins_mm\n"
+        "0,90,0,90,0,90,0,0\n1,-60,0,90,0,90,0,0\n"
+    )
+    p = turbot(sim, "move", str(traj))
+    assert_user_error(p, ExitCode.USAGE, "not moving: SOFT_LIMIT")
+    # Sent anyway, the unit refuses it itself, and the host stops the stream cleanly.
+    p = turbot(sim, "move", "--no-check", str(traj))
+    assert_user_error(p, ExitCode.REFUSED, "SOFT_LIMIT (9)")
+    status = json.loads(turbot(sim, "status", "--json").stdout)
+    assert status["state"] == "READY", status
+    # Joint 0 rests on its limit while its partners overshot the last group:
+    # the segment is off any configuration; jog the three backbones home.
+    for j in ("0", "1", "2"):
+        assert turbot(sim, "jog", "--joint", j, "--to", "0").returncode == 0
+
+
+def test_bend_inside_the_sheath_is_refused(sim, tmp_path: Path):
+    # Retracted 10 mm: segment 1 is partly inside the sheath (case II) and must be straight.
+    traj = tmp_path / "sheath.csv"
+    traj.write_text(
+        "t_s,theta1_deg,delta1_deg,theta2_deg,delta2_deg,theta3_deg,delta3_deg,q_ins_mm\n"
+        "0,90,0,90,0,90,0,-10\n1,70,0,90,0,90,0,-10\n"
+    )
+    p = turbot(sim, "move", str(traj))
+    assert_user_error(p, ExitCode.USAGE, "not moving: SHEATH_INTERLOCK")
+    p = turbot(sim, "move", "--no-check", str(traj))
+    assert_user_error(p, ExitCode.REFUSED, "SHEATH_INTERLOCK (11)")
+    status = json.loads(turbot(sim, "status", "--json").stdout)
+    assert status["state"] == "READY", status
+    assert turbot(sim, "jog", "--insertion", "0").returncode == 0
+
+
+def test_config_get_set_dump_restore(sim, tmp_path: Path):
+    p = turbot(sim, "config", "get", "watchdog_timeout_ms")
+    assert p.returncode == 0 and "watchdog_timeout_ms = 50" in p.stdout, p.stdout + p.stderr
+    p = turbot(sim, "config", "set", "pid_kp[3]", "310")
+    assert p.returncode == 0 and "pid_kp[3] = 310" in p.stdout, p.stderr
+    p = turbot(sim, "config", "set", "watchdog_timeout_ms", "5000")
+    assert_user_error(p, ExitCode.USAGE, "outside [5, 1000]")
+    p = turbot(sim, "config", "set", "no_such", "1")
+    assert_user_error(p, ExitCode.USAGE, "no parameter")
+    dump = tmp_path / "params.json"
+    p = turbot(sim, "config", "dump", str(dump), timeout=120)
+    assert p.returncode == 0, p.stderr
+    values = json.loads(dump.read_text())
+    assert values["pid_kp[3]"] == pytest.approx(310.0)
+    values["pid_kp[3]"] = 300.0
+    small = tmp_path / "small.json"
+    small.write_text(json.dumps({"pid_kp[3]": 300.0}))
+    assert turbot(sim, "config", "restore", str(small)).returncode == 0
+    p = turbot(sim, "config", "restore", str(tmp_path / "missing.json"))
+    assert_user_error(p, ExitCode.FILE_ERROR, "cannot read")
+    assert turbot(sim, "config", "save").returncode == 0
+
+
+def test_record_export_plot_replay(sim, tmp_path: Path):
+    log = tmp_path / "rec.log"
+    p = turbot(sim, "record", str(log), "--duration", "1.0")
+    assert p.returncode == 0 and log.stat().st_size > 0, p.stderr
+    out = tmp_path / "rec.csv"
+    p = turbot(sim, "export", str(log), "--csv", str(out))
+    assert p.returncode == 0, p.stderr
+    text = out.read_text()
+    assert "JOINT_STATUS,1,position_mm" in text and "UNIT_HEARTBEAT,1,state" in text
+    p = turbot(sim, "plot", str(log))
+    assert p.returncode == 0 and log.with_suffix(".png").stat().st_size > 10_000, p.stderr
+    p = turbot(sim, "replay", str(log))
+    assert p.returncode == 0 and "host commands skipped" in p.stdout, p.stderr
+    p = turbot(sim, "export", str(tmp_path / "nope.log"), "--csv", str(out))
+    assert_user_error(p, ExitCode.FILE_ERROR, "no such file")
+
+
+def test_enable_disable_estop_clear(sim):
+    p = turbot(sim, "enable", "--for", "0.5")
+    assert p.returncode == 0 and "enable: ok, unit is ENABLED" in p.stdout, p.stdout + p.stderr
+    assert "disabled, unit is READY" in p.stdout, p.stdout
+    # A passive monitor does not disturb an enabled session (no HOST_LOST).
+    holder = subprocess.Popen(
+        [sys.executable, "-m", "turbot.cli", "enable", "--for", "2"],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=_env(sim),
+    )
+    time.sleep(1.0)
+    p = turbot(sim, "status", "--json")
+    assert json.loads(p.stdout)["state"] == "ENABLED"
+    out, _ = holder.communicate(timeout=20)
+    assert holder.returncode == 0 and "disabled, unit is READY" in out, out
+    p = turbot(sim, "estop")
+    assert p.returncode == 0 and "unit confirms ESTOP" in p.stdout, p.stdout + p.stderr
+    p = turbot(sim, "jog", "--joint", "0", "--by", "0.1")
+    assert_user_error(p, ExitCode.REFUSED, "ESTOP")
+    assert turbot(sim, "release-estop").returncode == 0
+    p = turbot(sim, "clear-faults")
+    assert p.returncode == 0, p.stderr
+
+
+def test_no_unit_on_the_bus():
+    import sim_can.launch
+
+    with sim_can.launch.ServerProcess("--quiet") as server:
+        k = server.python_can_kwargs()
+        p = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "turbot.cli",
+                "status",
+                "--once",
+                "--timeout",
+                "0.5",
+                "-i",
+                k["interface"],
+                "-c",
+                k["channel"],
+                "--bus-arg",
+                f"host={k['host']}",
+                "--bus-arg",
+                f"port={k['port']}",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+    assert_user_error(p, ExitCode.NO_UNIT, "no heartbeat from unit 1")
+
+
+def test_no_bus_at_all():
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "turbot.cli",
+            "status",
+            "--once",
+            "-i",
+            "socketcand",
+            "-c",
+            "x",
+            "--bus-arg",
+            "host=127.0.0.1",
+            "--bus-arg",
+            "port=1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert_user_error(p, ExitCode.NO_BUS, "cannot open the CAN bus")
+
+
+def test_demo_runs_end_to_end(tmp_path: Path):
+    p = subprocess.run(
+        [sys.executable, "-m", "turbot.cli", "demo", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stdout + p.stderr
+    figures = json.loads((tmp_path / "figures.json").read_text())
+    assert figures["demo.faults"] == 0 and figures["demo.groups_sent"] > 500
+    assert math.isfinite(figures["demo.tip_rms_mm"]) and figures["demo.tip_rms_mm"] < 0.5
+    assert (tmp_path / "demo.png").stat().st_size > 10_000

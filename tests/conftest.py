@@ -1,0 +1,10 @@
+"""Repository-wide pytest set-up: the repo root is importable (sim_can/)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))

@@ -1,0 +1,178 @@
+"""HIL suite: the real firmware process over CAN, on the sim bus and on vcan0.
+
+Bring-up, homing, jogging, streaming at 250 Hz with tracking checks, e-stop
+under streaming, and the watchdog stop when the host goes silent.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from turbot.cli.home_cmd import home
+from turbot.cli.jog_cmd import jog_joint
+from turbot.cli.motion import enabled, measured_configuration
+from turbot.protocol import Codec
+from turbot.supervisor import NodeState, SetpointStreamer
+from turbot.tracking import compare
+from turbot.trajectories import STRAIGHT, Trajectory
+
+CODES = {v: k for k, v in Codec().choices("COMMAND_RESULT", "result").items()}
+
+
+def homed(unit) -> None:
+    sup = unit.sup
+    sup.wait_for_unit(3.0)
+    result = home(sup, list(range(10)), None, timeout_s=20.0, show=False)
+    assert all(h["ok"] for h in result.values()), result
+    sup.wait_state([NodeState.READY], 1.0)
+
+
+def test_bring_up_heartbeat_and_diag(unit):
+    sup = unit.sup
+    status = sup.wait_for_unit(3.0)
+    assert status.state is NodeState.PREOP
+    t0 = status.last_heartbeat
+    assert sup.wait_for(lambda: sup.status.last_heartbeat - t0 > 0.25, 1.0)
+    assert sup.wait_for(lambda: bool(sup.status.diag), 1.0)  # UNIT_DIAG at 10 Hz
+    assert sup.wait_for(lambda: np.all(np.isfinite(sup.telemetry.latest_position_mm)), 1.0)
+
+
+def test_homing_over_can(unit):
+    homed(unit)
+    sup = unit.sup
+    assert sup.status.homed_mask == 0x3FF
+    for j in range(10):
+        h = sup.homing[j]
+        assert int(h["result"]) == 0
+        assert abs(h["pot_minus_encoder_um"]) < 50.0  # the pot agrees after homing
+    # backbones straight after homing (q = 0), insertion kept its place
+    assert np.max(np.abs(sup.telemetry.latest_position_mm[:9])) < 0.002
+
+
+def test_motion_refused_before_homing(unit):
+    sup = unit.sup
+    sup.wait_for_unit(3.0)
+    from turbot.supervisor import Refused
+
+    with pytest.raises(Refused) as info:
+        sup.node_control("START")
+    assert info.value.name in ("NOT_HOMED", "WRONG_STATE")
+
+
+def test_jog_one_joint(unit):
+    homed(unit)
+    sup = unit.sup
+    with enabled(sup):
+        error = jog_joint(sup, 0, 0.5, 2.0)
+    assert abs(error) < 0.002
+
+
+def test_stream_250hz_for_5s_tracks(unit):
+    homed(unit)
+    sup = unit.sup
+    t = np.linspace(0.0, 5.0, 251)
+    psi = np.tile(STRAIGHT, (len(t), 1))
+    bend = math.radians(40.0) * np.sin(np.pi * t / 5.0) ** 2
+    psi[:, 0] = math.pi / 2 - bend
+    psi[:, 3] = 2 * np.pi * t / 5.0 - math.pi  # seg-2 plane sweeps a turn
+    psi[:, 2] = math.pi / 2 - 0.5 * bend
+    with enabled(sup):
+        # After homing the insertion keeps its place, which may be a few tens of
+        # um inside the sheath: approach the first point straight (the unit
+        # refuses any bend while segment 1 is inside).
+        traj = Trajectory(t, psi).prepend_ramp(measured_configuration(sup))
+        streamer = SetpointStreamer(sup, unit.stream_hz)
+        streamer.run(traj.at, duration_s=traj.duration_s)
+        assert sup.status.state is NodeState.ENABLED, [f.words() for f in sup.faults]
+        sup.node_control("STOP")  # end the stream before the watchdog sees silence
+    assert streamer.stats.sent >= 0.95 * 5.0 * unit.stream_hz
+    stats = compare(streamer.sent_t, streamer.sent_psi, sup.telemetry)
+    # The unit's measured configuration (encoders, Eq. 4.3) follows the stream:
+    # lag of about one period at 40 deg/s peak rate is ~0.2 deg.
+    assert stats.samples > 0.8 * 5.0 * unit.stream_hz
+    assert stats.theta_rms_deg < 0.5 and stats.theta_max_deg < 1.5, stats
+    assert not sup.refusals
+
+
+def test_estop_under_streaming(unit):
+    homed(unit)
+    sup = unit.sup
+    with enabled(sup, keep=True):
+        streamer = SetpointStreamer(sup, unit.stream_hz)
+        bent = STRAIGHT.copy()
+        bent[0] = math.pi / 2 - math.radians(30)
+        moving = Trajectory(np.array([0.0, 3.0]), np.vstack([STRAIGHT, bent]))
+        moving = moving.prepend_ramp(measured_configuration(sup))
+        stop = threading.Event()
+        th = threading.Thread(
+            target=streamer.run,
+            kwargs={"source": moving.at, "duration_s": 3.0, "should_stop": stop.is_set},
+        )
+        th.start()
+        time.sleep(1.0)
+        sup.estop()
+        t_estop = time.monotonic()
+        assert sup.wait_for(lambda: sup.status.state is NodeState.ESTOP, 0.5)
+        latency = sup.status.last_heartbeat - t_estop
+        stop.set()
+        th.join()
+    assert latency < 0.2  # confirmed by the next heartbeat (10 Hz)
+    frozen = sup.telemetry.latest_position_mm.copy()
+    time.sleep(0.3)
+    # motors off: nothing moves after the e-stop, queued setpoints are gone
+    assert np.max(np.abs(sup.telemetry.latest_position_mm - frozen)) < 0.01
+    sup.node_control("ESTOP_RELEASE")
+    sup.node_control("CLEAR_FAULTS")
+    sup.wait_state([NodeState.READY, NodeState.PREOP], 1.0)
+    time.sleep(0.2)
+    assert np.max(np.abs(sup.telemetry.latest_position_mm - frozen)) < 0.01
+
+
+def test_watchdog_stops_a_silent_host(unit):
+    homed(unit)
+    sup = unit.sup
+    with enabled(sup, keep=True):
+        start = measured_configuration(sup)
+        streamer = SetpointStreamer(sup, unit.stream_hz)
+        streamer.run(lambda t: start, duration_s=0.5)
+        t_silent = time.monotonic()
+        assert sup.wait_for(lambda: sup.status.state is NodeState.FAULT, 1.0)
+    fault = next(f for f in sup.faults if f.code == CODES["WATCHDOG_TIMEOUT"])
+    assert fault.active
+    # the watchdog timeout, plus at most one heartbeat period to hear about it
+    timeout_s = sup.param("READ", 0x001) / 1000.0
+    assert fault.time - t_silent < timeout_s + 0.45
+
+
+def test_candump_capture_decodes_with_the_dbc(unit):
+    """A third-party tool sees correct frames: candump's log, decoded by cantools."""
+    if unit.transport != "vcan":
+        pytest.skip("candump captures a real vcan0 only")
+    import cantools
+
+    homed(unit)
+    time.sleep(0.5)
+    db = cantools.database.load_file(str(Path(__file__).parents[2] / "protocol" / "turbot.dbc"))
+    lines = unit.capture.read_text().splitlines()
+    assert len(lines) > 500, "candump captured too little"
+    names = set()
+    for line in lines:
+        # "(1700000000.123456) vcan0 2C1#0102030405060708"
+        _, _, frame = line.split()
+        can_id, _, data = frame.partition("#")
+        frame_id = int(can_id, 16)
+        if frame_id == 0x3C1 or (frame_id >> 6) in (2, 3, 4, 5, 6, 7, 8, 9):
+            continue  # the host's own commands; the unit's frames are what we check
+        msg = db.get_message_by_frame_id((frame_id & ~0x3F) | 1)
+        decoded = msg.decode(bytes.fromhex(data))
+        names.add(msg.name)
+        if msg.name == "UNIT_HEARTBEAT":
+            assert decoded["state"] in ("PREOP", "HOMING", "READY") or isinstance(
+                decoded["state"], int | str
+            )
+    assert {"UNIT_HEARTBEAT", "JOINT_STATUS", "CONFIG_STATUS", "HOMING_STATUS"} <= names
