@@ -53,9 +53,11 @@ bool parse_bus(const char* spec, Options& opt, char* err, size_t err_size) {
       return false;
     }
     opt.bus = Options::BusKind::kSim;
-    std::snprintf(opt.host, sizeof(opt.host), "%s", host);
+    // Lengths checked above; memcpy of the exact length (snprintf here trips
+    // -Wformat-truncation at -O0, where the compiler cannot see the check).
+    std::memcpy(opt.host, host, std::strlen(host) + 1);
     opt.port = static_cast<uint16_t>(p);
-    if (bus) std::snprintf(opt.sim_bus, sizeof(opt.sim_bus), "%s", bus);
+    if (bus) std::memcpy(opt.sim_bus, bus, std::strlen(bus) + 1);
     return true;
   }
   std::snprintf(err, err_size, "--bus must be socketcan:IFNAME or sim:HOST:PORT[:BUS], got '%s'",
