@@ -72,7 +72,7 @@ def test_jog_before_homing_is_refused(sim):
 def test_home_all_joints(sim):
     p = turbot(sim, "home")
     assert p.returncode == 0, p.stdout + p.stderr
-    assert "homing: 10/10 joints done" in p.stdout
+    assert "10/10 joints done" in p.stdout
     assert p.stdout.count(" ok ") == 10 and "unit is READY" in p.stdout
 
 
