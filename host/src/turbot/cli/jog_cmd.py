@@ -78,16 +78,18 @@ def run(args: argparse.Namespace) -> int:
             joint = INSERTION_JOINT if args.insertion is not None else args.joint
             if not 0 <= joint <= INSERTION_JOINT:
                 raise UserError(f"--joint {joint}: joints are 0-9", ExitCode.USAGE)
-            if args.insertion is not None:
-                target = args.insertion
-            elif (args.by is None) == (args.to is None):
+            if args.insertion is None and (args.by is None) == (args.to is None):
                 raise UserError("--joint needs exactly one of --by or --to", ExitCode.USAGE)
-            else:
-                current = float(sup.telemetry.latest_position_mm[joint])
-                if args.to is None and not math.isfinite(current):
-                    raise UnitFault("no position of that joint from the unit yet")
-                target = args.to if args.to is not None else current + args.by
-            with enabled(sup, args.keep_enabled):
+            with enabled(sup, args.keep_enabled):  # refuses first if the unit cannot move
+                if args.insertion is not None:
+                    target = args.insertion
+                elif args.to is not None:
+                    target = args.to
+                else:
+                    t = sup.telemetry
+                    if not sup.wait_for(lambda: math.isfinite(t.latest_position_mm[joint]), 1.0):
+                        raise UnitFault("no position of that joint from the unit")
+                    target = float(t.latest_position_mm[joint]) + args.by
                 error = jog_joint(sup, joint, target, args.speed)
             print(f"{JOINT_NAMES[joint]} at {target:.5f} mm, error {error * 1e3:+.2f} um")
             return int(ExitCode.OK)
