@@ -1,0 +1,96 @@
+"""`turbot bench transport`: the real firmware process over the sim bus.
+
+- latency.roundtrip_ms_p50_sim / _p99_sim: the host sends a JOINT_SETPOINT
+  (a jog command) and receives the COMMAND_RESULT that the unit sends from
+  the tick that applied it: host -> sim bus -> turbot-fw tick -> sim bus ->
+  host, measured on the host's monotonic clock (python-can over socketcand).
+- loop.jitter_us_p99 / _max, loop.missed_deadlines: turbot-fw's own wake-up
+  lateness histogram over `duration_s` (default 60 s) at 1 kHz, from its
+  --stats-json at exit, while homed and holding (an idle machine apart from
+  the sim bus server and this host).
+- bus.load_percent_measured: the sim bus server's busy time while the host
+  streams configuration groups at the default 250 Hz with default telemetry,
+  beside bus.load_percent_predicted, the budget tool's worst-case figure for
+  the same phase (always + streaming).
+vcan is not measured here: this machine's kernel has no vcan, and inside the
+QEMU harness (TCG) timing says nothing about the transport.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+
+import numpy as np
+
+from turbot.budget import budget, scenarios
+
+
+def _streaming_load_predicted() -> float:
+    return scenarios(budget())["streaming (always + streaming)"]
+
+
+def run(out_dir: str = "out/bench", duration_s: float | None = None) -> dict[str, float]:
+    import can
+
+    from turbot.cli.home_cmd import home
+    from turbot.cli.motion import enabled, measured_configuration
+    from turbot.simulation import SimulatedUnit, _sim_can
+    from turbot.supervisor import SetpointStreamer, Supervisor
+
+    duration_s = float(os.environ.get("TURBOT_BENCH_LOOP_S", duration_s or 60.0))
+    stats_path = tempfile.mktemp(prefix="turbot-fw-stats-", suffix=".json")
+    _sim_can()
+    from sim_can.control import Client
+
+    figures: dict[str, float] = {}
+    with SimulatedUnit(firmware_args=("--stats-json", stats_path)) as unit:
+        bus = can.Bus(**unit.bus_kwargs())
+        sup = Supervisor(bus).start()
+        try:
+            sup.wait_for_unit(5.0)
+            home(sup, list(range(10)), None, timeout_s=20.0, show=False)
+            # Round trip: 200 jog commands to the current position of joint 3.
+            rtt = []
+            with enabled(sup):
+                for _ in range(200):
+                    target = float(sup.telemetry.latest_position_mm[3])
+                    t0 = time.perf_counter()
+                    sup.command(
+                        "JOINT_SETPOINT",
+                        {"joint_index": 3, "target_mm": target, "speed_limit_mm_s": 1.0},
+                    )
+                    rtt.append(time.perf_counter() - t0)
+                    time.sleep(0.01)
+                # Bus load while streaming at the default rate (10 s).
+                start = measured_configuration(sup)
+                with Client(unit.server.host, unit.server.port) as ctl:
+                    ctl.command("stats reset")
+                    streamer = SetpointStreamer(sup, 250.0)
+                    streamer.run(lambda t: start, duration_s=10.0)
+                    snap = ctl.stats()
+                sup.node_control("STOP")
+            rtt_ms = np.asarray(rtt) * 1e3
+            figures["latency.roundtrip_ms_p50_sim"] = float(np.percentile(rtt_ms, 50))
+            figures["latency.roundtrip_ms_p99_sim"] = float(np.percentile(rtt_ms, 99))
+            figures["bus.load_percent_measured"] = 100.0 * float(snap["load"])
+            figures["bus.load_percent_predicted"] = _streaming_load_predicted()
+            print(f"holding for {duration_s:g} s to measure the firmware loop", flush=True)
+            time.sleep(duration_s)
+        finally:
+            sup.close()
+            bus.shutdown()
+    try:
+        with open(stats_path) as f:
+            stats = json.load(f)
+    finally:
+        if os.path.exists(stats_path):
+            os.unlink(stats_path)
+    lateness = stats["lateness_us"]
+    figures["loop.jitter_us_p99"] = float(lateness["p99"])
+    figures["loop.jitter_us_max"] = float(lateness["max"])
+    figures["loop.missed_deadlines"] = float(stats["missed_deadlines"])
+    figures["loop.seconds_measured"] = float(stats["duration_s"])
+    return figures
