@@ -12,11 +12,13 @@ from turbot import sil
 HEADER = Path(__file__).resolve().parents[2] / "firmware" / "capi" / "turbot_sil.h"
 
 
-def test_cdef_matches_the_header() -> None:
+def test_cffi_reads_the_header_itself() -> None:
     header = HEADER.read_text()
+    decls = sil.c_declarations(header)
     declared = set(re.findall(r"\b(turbot_sil_\w+)\s*\(", header))
-    in_cdef = set(re.findall(r"\b(turbot_sil_\w+)\s*\(", sil.CDEF))
-    assert declared == in_cdef
+    assert declared and declared == set(re.findall(r"\b(turbot_sil_\w+)\s*\(", decls))
+    assert "#ifndef" not in decls and 'extern "C"' not in decls and "#include" not in decls
+    assert "#define TURBOT_SIL_JOINTS 10" in decls
 
 
 def test_every_symbol_resolves() -> None:
@@ -24,7 +26,7 @@ def test_every_symbol_resolves() -> None:
         lib = sil.load_library()
     except sil.SilLibraryMissingError as exc:
         pytest.skip(f"SIL library not built: {exc}")
-    for name in re.findall(r"\b(turbot_sil_\w+)\s*\(", sil.CDEF):
+    for name in re.findall(r"\b(turbot_sil_\w+)\s*\(", HEADER.read_text()):
         assert getattr(lib, name) is not None
 
 

@@ -28,63 +28,32 @@ from turbot.protocol import Codec, Decoded
 JOINTS = 10
 TICK_S = 1e-3
 
-# The plain C declarations of firmware/capi/turbot_sil.h (kept in step with it;
-# test_sil_abi checks every name here resolves in the built library).
-CDEF = """
-typedef struct turbot_sil turbot_sil;
-typedef struct turbot_sil_options {
-  uint64_t seed;
-  float elasticity_scale;
-  int32_t backlash;
-  int32_t friction;
-  float initial_backbone_mm[10];
-  uint8_t node_id;
-} turbot_sil_options;
-void turbot_sil_default_options(turbot_sil_options* opt);
-turbot_sil* turbot_sil_create(const turbot_sil_options* opt);
-void turbot_sil_destroy(turbot_sil* sil);
-void turbot_sil_step(turbot_sil* sil, uint32_t ticks);
-uint64_t turbot_sil_ticks(const turbot_sil* sil);
-uint64_t turbot_sil_now_us(const turbot_sil* sil);
-int32_t turbot_sil_inject(turbot_sil* sil, uint32_t id, uint8_t dlc, const uint8_t* data);
-int32_t turbot_sil_take_sent(turbot_sil* sil, uint32_t* id, uint8_t* dlc, uint8_t* data);
-void turbot_sil_inject_event(turbot_sil* sil, int32_t event);
-uint32_t turbot_sil_tx_flushed(const turbot_sil* sil);
-float turbot_sil_backbone_mm(const turbot_sil* sil, int32_t joint);
-float turbot_sil_motor_side_mm(const turbot_sil* sil, int32_t joint);
-float turbot_sil_motor_force_n(const turbot_sil* sil, int32_t joint);
-void turbot_sil_true_configuration(const turbot_sil* sil, float psi_out[7]);
-int32_t turbot_sil_plant_enabled(const turbot_sil* sil);
-float turbot_sil_plant_duty(const turbot_sil* sil, int32_t joint);
-void turbot_sil_set_pot_fault(turbot_sil* sil, int32_t joint, int32_t fault);
-void turbot_sil_set_elasticity_scale(turbot_sil* sil, float scale);
-void turbot_sil_cut_nvm_after(turbot_sil* sil, int64_t bytes);
-int32_t turbot_sil_state(const turbot_sil* sil);
-int32_t turbot_sil_drives_powered(const turbot_sil* sil);
-uint16_t turbot_sil_homed_mask(const turbot_sil* sil);
-int32_t turbot_sil_fault_count(const turbot_sil* sil);
-int32_t turbot_sil_fault_code(const turbot_sil* sil, int32_t i);
-int32_t turbot_sil_fault_joint(const turbot_sil* sil, int32_t i);
-float turbot_sil_measured_mm(const turbot_sil* sil, int32_t joint);
-float turbot_sil_setpoint_mm(const turbot_sil* sil, int32_t joint);
-float turbot_sil_setpoint_velocity_mm_s(const turbot_sil* sil, int32_t joint);
-float turbot_sil_command_mm(const turbot_sil* sil, int32_t joint);
-float turbot_sil_effort_pct(const turbot_sil* sil, int32_t joint);
-float turbot_sil_homing_offset_mm(const turbot_sil* sil, int32_t joint);
-int32_t turbot_sil_effort_limited(const turbot_sil* sil, int32_t joint);
-int32_t turbot_sil_speed_limited(const turbot_sil* sil, int32_t joint);
-int32_t turbot_sil_target_reached(const turbot_sil* sil, int32_t joint);
-int32_t turbot_sil_watchdog_stopping(const turbot_sil* sil);
-void turbot_sil_measured_segment(const turbot_sil* sil, int32_t s, float out[3]);
-int32_t turbot_sil_rx_stats(const turbot_sil* sil, uint32_t* out, int32_t n);
-int32_t turbot_sil_param_count(void);
-int32_t turbot_sil_param_index(uint16_t param_id);
-float turbot_sil_param(const turbot_sil* sil, int32_t index);
-int32_t turbot_sil_write_param(turbot_sil* sil, int32_t index, float value);
-void turbot_sil_flush_deferred(turbot_sil* sil);
-void turbot_sil_map_configuration(const turbot_sil* sil, const float psi[7], float q_out[10]);
-void turbot_sil_map_configuration_default(const float psi[7], float q_out[10]);
-"""
+HEADER = Path("firmware") / "capi" / "turbot_sil.h"
+
+
+def c_declarations(header_text: str) -> str:
+    """The header's declarations as cffi reads them: one source of the ABI.
+
+    Drops the include guard, includes and the C++ ``extern "C"`` wrapper, and
+    keeps plain integer #defines (cffi understands those).
+    """
+    out, in_cplusplus = [], False
+    for line in header_text.splitlines():
+        s = line.strip()
+        if s.startswith("#ifdef __cplusplus"):
+            in_cplusplus = True
+            continue
+        if in_cplusplus:
+            in_cplusplus = not s.startswith("#endif")
+            continue
+        if s.startswith("#"):
+            words = s.split()
+            if len(words) == 3 and words[0] == "#define" and words[2].isdigit():
+                out.append(line)
+            continue
+        out.append(line)
+    return "\n".join(out)
+
 
 RX_STAT_NAMES = (
     "frames",
@@ -109,7 +78,7 @@ CAN_EVENTS = {"error_frame": 1, "error_passive": 2, "bus_off": 3, "recovered": 4
 CONFIG_GROUP = ("CONFIG_SETPOINT_SEG1", "CONFIG_SETPOINT_SEG2", "CONFIG_SETPOINT_SEG3")
 
 _ffi = cffi.FFI()
-_ffi.cdef(CDEF)
+_ffi.cdef(c_declarations((repo_root() / HEADER).read_text()))
 _lib: Any = None
 
 
