@@ -191,6 +191,21 @@ def test_record_export_plot_replay(sim, tmp_path: Path):
     assert_user_error(p, ExitCode.FILE_ERROR, "no such file")
 
 
+def test_track_retraction_through_the_sheath_cases(sim):
+    # Scripted master pulling the tip back along the sheath: resolved rates
+    # straighten each segment as it enters (cases II, III), and the unit never
+    # sees a bend inside the sheath (nothing refused).
+    p = turbot(sim, "track", "--master", "retraction", "--duration", "6", timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    cases = p.stdout.split("sheath cases ")[1].splitlines()[0].split(", ")
+    assert {"II", "III"} <= set(cases), p.stdout
+    tip_rms = float(p.stdout.split("tip position error:  rms ")[1].split(" mm")[0])
+    assert tip_rms < 0.5
+    assert turbot(sim, "jog", "--insertion", "0").returncode == 0
+    p = turbot(sim, "track", "--master", "nonsense")
+    assert_user_error(p, ExitCode.USAGE, "--master nonsense")
+
+
 def test_enable_disable_estop_clear(sim):
     p = turbot(sim, "enable", "--for", "0.5")
     assert p.returncode == 0 and "enable: ok, unit is ENABLED" in p.stdout, p.stdout + p.stderr

@@ -73,7 +73,12 @@ class SimulatedUnit:
     def start(self) -> SimulatedUnit:
         binary = firmware_binary()
         launch = _sim_can()
-        self.server = launch.ServerProcess("--quiet", *self.server_args)
+        # FIFO per node, as a SocketCAN host's queue (pfifo) sends: under load
+        # the single-threaded server can take many queued groups from the host
+        # at once, and a priority order would interleave them (every SEG1
+        # before any INS) beyond what a real Linux host ever puts on the bus.
+        # The unit still tolerates short priority interleaves (4 group slots).
+        self.server = launch.ServerProcess("--quiet", "--tx-order", "fifo", *self.server_args)
         cmd = [
             str(binary),
             "--bus",

@@ -5,6 +5,11 @@ encoders (CONFIG_STATUS, Eq. 4.3); the commanded one is what the host
 streamed. Both are compared at the same host time, so the figures include
 the streaming and interpolation delay; the tip error uses the forward
 kinematics of Eq. 5.1-5.4.
+
+The bending error compares bend vectors b = (pi/2 - theta)(cos delta,
+sin delta), not theta alone: (theta, delta) and (pi - theta, delta + pi) are
+the same segment, and near straight delta means nothing, so only the bend
+vector is a fair measure of a segment's shape error.
 """
 
 from __future__ import annotations
@@ -33,6 +38,18 @@ class TrackingStats:
             f"max {self.theta_max_deg:.3f} deg",
             f"  tip position error:  rms {self.tip_rms_mm:.3f} mm, max {self.tip_max_mm:.3f} mm",
         ]
+
+
+def bend_vectors(psi6: np.ndarray) -> np.ndarray:
+    """(3, 2) bend vectors (pi/2 - theta)(cos delta, sin delta), rad."""
+    theta, delta = np.asarray(psi6[0:6:2], float), np.asarray(psi6[1:6:2], float)
+    bend = np.pi / 2 - theta
+    return np.column_stack([bend * np.cos(delta), bend * np.sin(delta)])
+
+
+def bend_error_rad(measured6: np.ndarray, commanded: np.ndarray) -> np.ndarray:
+    """Per-segment bending error, independent of the (theta, delta) representation."""
+    return np.linalg.norm(bend_vectors(measured6) - bend_vectors(commanded[:6]), axis=1)
 
 
 def measured_config_series(tel: Telemetry) -> tuple[np.ndarray, np.ndarray]:
@@ -65,7 +82,7 @@ def compare(
             continue
         measured = np.array([np.interp(t, mt, mpsi[:, k]) for k in range(6)])
         q_ins = float(np.interp(t, jt, jpos)) if len(jt) else float(psi[6])
-        theta_err.extend(np.degrees(np.abs(measured[0::2] - psi[0:6:2])))
+        theta_err.extend(np.degrees(bend_error_rad(measured, psi)))
         p_cmd, _ = forward(psi)
         p_meas, _ = forward(np.concatenate([measured, [q_ins]]))
         tip_err.append(float(np.linalg.norm(np.asarray(p_cmd) - np.asarray(p_meas))))

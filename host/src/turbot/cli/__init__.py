@@ -28,6 +28,7 @@ from turbot.cli import (
     record_cmd,
     sim_cmd,
     status_cmd,
+    track_cmd,
 )
 from turbot.exitcodes import ExitCode, UserError
 
@@ -38,6 +39,7 @@ COMMANDS = (
     home_cmd,
     jog_cmd,
     move_cmd,
+    track_cmd,
     node_cmd,
     config_cmd,
     record_cmd,

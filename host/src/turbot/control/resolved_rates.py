@@ -110,6 +110,12 @@ class ControlParams:
     rate_limits: RateLimits | None = field(default_factory=RateLimits)
     joint_limit_weighting: bool = True
     sheath_guard: bool = True
+    # Segments count as constrained until their base disk is this far out of the
+    # sheath (case selection only). The unit judges its interlock at the lower of
+    # the group's q_ins and its own shaped insertion, which lags the stream by
+    # about one period at up to 10 mm/s (0.08 mm at 125 Hz): freeing a segment
+    # the instant q_ins crosses the boundary would have the bend refused.
+    sheath_release_margin_mm: float = 0.2
     straight_tol_rad: float = 1e-3
     # Free segments within this of straight are re-parametrised (see the class docstring).
     straight_reparam_rad: float = 1e-5
@@ -423,7 +429,8 @@ class ResolvedRateController:
         zd = np.asarray(R_des, dtype=float)[:, 2].tolist()
         xi, delta_p, delta_o = _twist_floats(p, r, pd, zd, self.params)
 
-        case = sheath_case(values[6], self.geometry.lengths_mm)
+        margin = self.params.sheath_release_margin_mm if self.params.sheath_guard else 0.0
+        case = sheath_case(values[6] - margin, self.geometry.lengths_mm)
         hold = self._hold
         if hold is not None:  # sheath guard: the segment at the boundary is straightened
             case = max(case, hold + 2)

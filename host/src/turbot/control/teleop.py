@@ -116,8 +116,21 @@ class TeleopLoop:
         self.steps = 0
 
     def start(self) -> np.ndarray:
-        """Initialise the desired configuration from the unit's measurement."""
+        """Initialise the desired configuration from the unit's measurement.
+
+        A measured configuration carries encoder noise: a constrained segment
+        the unit holds straight may read a few 1e-4 rad off pi/2 and would be
+        sent back as "a bend inside the sheath" before the master engages. The
+        sheath guard's rule applies to the starting point too: constrained
+        segments within straight_tol_rad are exactly straight.
+        """
         self.psi = np.array(as_psi_list(self.unit.read_measured()))
+        params = self.controller.params
+        margin = params.sheath_release_margin_mm if params.sheath_guard else 0.0
+        n_constrained = sheath_case(float(self.psi[6]) - margin, self.geometry.lengths_mm) - 1
+        for i in range(n_constrained):
+            if abs(self.psi[2 * i] - math.pi / 2) <= params.straight_tol_rad:
+                self.psi[2 * i] = math.pi / 2
         self.controller.reset()
         self.mapper.disengage()
         self.t_s = 0.0
