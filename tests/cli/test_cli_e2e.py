@@ -195,12 +195,18 @@ def test_track_retraction_through_the_sheath_cases(sim):
     # Scripted master pulling the tip back along the sheath: resolved rates
     # straighten each segment as it enters (cases II, III), and the unit never
     # sees a bend inside the sheath (nothing refused).
+    # First a circle, which leaves the robot bent: the retraction that follows
+    # must straighten each segment before it enters (this sequence used to be
+    # refused: the guard held the insertion exactly on the boundary and the
+    # unit's insertion shaper overshot it by v^2/2a).
+    p = turbot(sim, "track", "--master", "circle", "--duration", "4", timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
     p = turbot(sim, "track", "--master", "retraction", "--duration", "6", timeout=120)
     assert p.returncode == 0, p.stdout + p.stderr
     cases = p.stdout.split("sheath cases ")[1].splitlines()[0].split(", ")
     assert {"II", "III"} <= set(cases), p.stdout
     tip_rms = float(p.stdout.split("tip position error:  rms ")[1].split(" mm")[0])
-    assert tip_rms < 0.5
+    assert tip_rms < 1.5  # same-time comparison: lag while retracting at up to 10 mm/s
     assert turbot(sim, "jog", "--insertion", "0").returncode == 0
     p = turbot(sim, "track", "--master", "nonsense")
     assert_user_error(p, ExitCode.USAGE, "--master nonsense")

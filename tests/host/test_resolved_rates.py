@@ -103,9 +103,9 @@ def test_actuator_speeds_stay_within_table_4_1():
 
 def test_joint_limit_gradient_is_zero_mid_range_and_grows_at_limits():
     lim = ConfigLimits()
-    g_mid = joint_limit_gradient([HP, 5.0, HP, -5.0, HP, 0.0, -20.0], lim)
+    g_mid = joint_limit_gradient([HP, 5.0, HP, -5.0, HP, 0.0, 0.0], lim)
     assert np.allclose(g_mid, 0.0)
-    g = joint_limit_gradient([0.01, 0, HP, 0, math.pi - 0.01, 0, 39.0], lim)
+    g = joint_limit_gradient([0.01, 0, HP, 0, math.pi - 0.01, 0, 59.0], lim)
     assert g[0] < -1e3 and g[4] > 1e3 and g[6] > 10.0
     assert g[1] == g[3] == g[5] == 0.0  # bending-plane angles are unlimited
 

@@ -79,9 +79,12 @@ class Trajectory:
         """
         start = np.asarray(start, dtype=float).copy()
         for seg in range(3):
-            # A straight segment's delta moves no backbone (q = 0 for any delta),
-            # and the unit's estimate of it is arbitrary: take the target's.
+            # A measured straight segment reads a few 1e-4 rad off pi/2 (encoder
+            # noise through Eq. 4.3): sent back as it is, it would be "a bend"
+            # inside the sheath when q_ins reads a hair below 0. It is straight;
+            # and its delta moves no backbone, so it takes the target's.
             if abs(start[2 * seg] - math.pi / 2) < 1e-3:
+                start[2 * seg] = math.pi / 2
                 start[2 * seg + 1] = self.psi[0, 2 * seg + 1]
         gap = np.abs(self.psi[0] - start)
         duration = max(float(np.max(gap[:6])) / speed_rad_s, float(gap[6]) / speed_mm_s, 0.05)

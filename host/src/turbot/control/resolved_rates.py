@@ -60,19 +60,35 @@ from .sheath import segment_boundaries, sheath_case
 from .speed_profile import SpeedProfile
 
 
+def _insertion_limits_mm() -> tuple[float, float]:
+    from turbot.profile import INSERTION_JOINT, joint_limits_mm
+
+    return joint_limits_mm(INSERTION_JOINT)
+
+
+def _insertion_margin_mm(period_s: float = 1.0 / 125.0) -> float:
+    """v^2 / 2a + v * period of the insertion stage (protocol/turbot_profile.toml)."""
+    from turbot.profile import INSERTION_JOINT, joint_profile
+
+    jp = joint_profile(INSERTION_JOINT)
+    v, a = float(jp["max_speed_mm_s"]), float(jp["max_accel_mm_s2"])
+    return v * v / (2.0 * a) + v * period_s
+
+
 @dataclass(frozen=True)
 class ConfigLimits:
     """Configuration limits used by the joint-limit weighting and the final clamp.
 
     theta in [0, pi] is bending up to 90 deg either way in the plane delta (Table 4.1's
-    +-90 deg); the insertion range spans the stage's 120 mm stroke, split (assumed) as
-    80 mm behind and 40 mm beyond the sheath's distal face.
+    +-90 deg); the insertion range is the unit's own soft limits for its insertion
+    joint (protocol/turbot_profile.toml: the 120 mm stroke centred on q_ins = 0, less
+    the soft-limit margin), so the host never plans what the unit refuses.
     """
 
     theta_min_rad: float = 0.0
     theta_max_rad: float = math.pi
-    q_ins_min_mm: float = -80.0
-    q_ins_max_mm: float = 40.0
+    q_ins_min_mm: float = field(default_factory=lambda: _insertion_limits_mm()[0])
+    q_ins_max_mm: float = field(default_factory=lambda: _insertion_limits_mm()[1])
 
     def lower_upper(self) -> tuple[list[float], list[float]]:
         lo = [self.theta_min_rad, -math.inf] * 3 + [self.q_ins_min_mm]
@@ -111,11 +127,11 @@ class ControlParams:
     joint_limit_weighting: bool = True
     sheath_guard: bool = True
     # Segments count as constrained until their base disk is this far out of the
-    # sheath (case selection only). The unit judges its interlock at the lower of
-    # the group's q_ins and its own shaped insertion, which lags the stream by
-    # about one period at up to 10 mm/s (0.08 mm at 125 Hz): freeing a segment
-    # the instant q_ins crosses the boundary would have the bend refused.
-    sheath_release_margin_mm: float = 0.2
+    # sheath, and the guard holds the insertion this far out. The unit judges its
+    # interlock at the lower of the group's q_ins and its own shaped insertion,
+    # which lags the stream and overshoots a sudden hold: braking distance
+    # v^2 / 2a plus one 125 Hz period at the insertion's profile limits.
+    sheath_release_margin_mm: float = field(default_factory=lambda: _insertion_margin_mm())
     straight_tol_rad: float = 1e-3
     # Free segments within this of straight are re-parametrised (see the class docstring).
     straight_reparam_rad: float = 1e-5
@@ -524,8 +540,13 @@ class ResolvedRateController:
             self._hold = None
             return None
         tol = self.params.straight_tol_rad
+        # Hold outside the boundary by the release margin: the unit's insertion
+        # shaper overshoots a sudden hold by v^2/2a (about 10 um from 1.7 mm/s),
+        # which held exactly on the boundary put a bent segment inside.
+        margin = self.params.sheath_release_margin_mm
         held: int | None = None
-        for i, b in enumerate(self._boundaries):
+        for i, b0 in enumerate(self._boundaries):
+            b = b0 + margin
             entering = nxt[6] < b <= cur[6]  # base disk of segment i would enter the sheath
             waiting = self._hold == i and nxt[6] == b  # held on this boundary last step
             if not (entering or waiting):
