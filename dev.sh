@@ -5,7 +5,8 @@
 #   ./dev.sh test   set everything up, build (plain and ASan+UBSan), lint, and
 #                   run every test: ctest, pytest (protocol, host, firmware via
 #                   cffi, sim bus, HIL, CLI end to end, vcan through the QEMU
-#                   harness, the core on an emulated Cortex-M4F)
+#                   harness, the core on an emulated Cortex-M4F, libFuzzer
+#                   smoke runs and cppcheck)
 #
 # Set-up is idempotent: packages are installed only when missing.
 set -euo pipefail
@@ -13,7 +14,8 @@ cd "$(dirname "$0")"
 ROOT=$(pwd)
 
 APT_PACKAGES=(cmake ninja-build g++ libeigen3-dev clang-format can-utils iproute2 valgrind
-  gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm)
+  gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
+  clang libclang-rt-14-dev cppcheck)
 JOBS=${JOBS:-2}
 
 log() { printf '\n== %s\n' "$*"; }
