@@ -1,5 +1,7 @@
 #include "hal/linux/linux_can.h"
 
+#include "hal/linux/can_error_map.h"
+
 namespace turbot::hal_linux {
 
 bool LinuxCan::send(const hal::CanFrame& frame) {
@@ -53,6 +55,22 @@ void LinuxCan::set_tx_enabled(bool on) {
     tx_.clear();
   }
   tx_enabled_ = on;
+}
+
+void LinuxCan::apply_error_frame(uint32_t err_class, const uint8_t data[8]) {
+  ++counters_.error_frames;
+  hal::CanEvent ev[kMaxEventsPerErrorFrame];
+  const int n = map_error_frame(err_class, data, ev);
+  for (int i = 0; i < n; ++i) {
+    if (ev[i] == hal::CanEvent::kBusOff) {
+      bus_off_ = true;
+      set_tx_enabled(false);
+    } else if (ev[i] == hal::CanEvent::kBusRecovered) {
+      bus_off_ = false;
+      set_tx_enabled(true);
+    }
+    report(ev[i]);
+  }
 }
 
 }  // namespace turbot::hal_linux

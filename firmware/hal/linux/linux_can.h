@@ -112,8 +112,12 @@ class LinuxCan : public hal::Can {
   // a lost link may go out after it.
   void set_tx_enabled(bool on);
   bool tx_enabled() const { return tx_enabled_; }
+  // One error frame (SocketCAN error class + data, as both backends receive
+  // it): counted, mapped to bus events, bus-off/recovery gate TX, reported.
+  void apply_error_frame(uint32_t err_class, const uint8_t data[8]);
 
   uint8_t node_id_;
+  bool bus_off_ = false;  // error class bus-off seen, until recovered or reconnected
   CanCounters counters_;
   Ring<hal::CanFrame, kTxCapacity> tx_;
 

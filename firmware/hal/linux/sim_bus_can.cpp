@@ -14,7 +14,6 @@
 #include <cstring>
 #include <ctime>
 
-#include "hal/linux/can_error_map.h"
 #include "hal/linux/socketcand_codec.h"
 
 namespace turbot::hal_linux {
@@ -265,22 +264,9 @@ void SimBusCan::handle(const char* body, size_t len, uint64_t now_us) {
     case socketcand::Kind::kExtended:
       ++counters_.rx_filtered;  // the protocol uses standard identifiers only
       break;
-    case socketcand::Kind::kError: {
-      ++counters_.error_frames;
-      hal::CanEvent ev[kMaxEventsPerErrorFrame];
-      const int n = map_error_frame(m.err_class, m.err_data, ev);
-      for (int i = 0; i < n; ++i) {
-        if (ev[i] == hal::CanEvent::kBusOff) {
-          bus_off_ = true;
-          set_tx_enabled(false);
-        } else if (ev[i] == hal::CanEvent::kBusRecovered) {
-          bus_off_ = false;
-          set_tx_enabled(true);
-        }
-        report(ev[i]);
-      }
+    case socketcand::Kind::kError:
+      apply_error_frame(m.err_class, m.err_data);
       break;
-    }
     case socketcand::Kind::kMalformed:
       ++counters_.rx_malformed;
       break;

@@ -59,7 +59,6 @@ class SimBusCan final : public LinuxCan {
   uint64_t retry_at_us_ = 0;
   uint64_t lost_at_us_ = 0;
   bool ever_open_ = false;
-  bool bus_off_ = false;  // the server said so (error class bus-off) until restarted
   uint64_t reconnects_ = 0;
   char last_error_[96] = {};
 

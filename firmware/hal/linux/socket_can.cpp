@@ -14,8 +14,6 @@
 #include <cstdio>
 #include <cstring>
 
-#include "hal/linux/can_error_map.h"
-
 namespace turbot::hal_linux {
 
 SocketCan::~SocketCan() { close(); }
@@ -152,19 +150,7 @@ void SocketCan::read_socket(uint64_t now_us) {
       }
     }
     if (cf.can_id & CAN_ERR_FLAG) {
-      ++counters_.error_frames;
-      hal::CanEvent ev[kMaxEventsPerErrorFrame];
-      const int k = map_error_frame(cf.can_id & CAN_ERR_MASK, cf.data, ev);
-      for (int i = 0; i < k; ++i) {
-        if (ev[i] == hal::CanEvent::kBusOff) {
-          bus_off_ = true;
-          set_tx_enabled(false);
-        } else if (ev[i] == hal::CanEvent::kBusRecovered) {
-          bus_off_ = false;
-          set_tx_enabled(true);
-        }
-        report(ev[i]);
-      }
+      apply_error_frame(cf.can_id & CAN_ERR_MASK, cf.data);
       continue;
     }
     if (cf.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG)) {

@@ -48,7 +48,6 @@ class SocketCan final : public LinuxCan {
   int fd_ = -1;
   char ifname_[16] = {};
   char describe_[48] = {};
-  bool bus_off_ = false;
   bool down_ = false;
   uint64_t retry_at_us_ = 0;
   uint64_t down_at_us_ = 0;
