@@ -69,17 +69,30 @@ def stream(
 
     end = traj.duration_s
     streamer.run(lambda t: traj.at(min(t, end)), duration_s=end + settle_s, should_stop=stop)
-    # End the stream deliberately, refused or not: refused groups do not feed
-    # the watchdog, so silence from here on would fault the unit.
+    end_stream(sup, refusals_before, "configuration setpoint", "while streaming")
+    return streamer
+
+
+def end_stream(sup: Supervisor, refusals_before: int, what: str, during: str) -> None:
+    """End a setpoint stream deliberately and report why it stopped, if it did.
+
+    STOP goes out while the unit is still ENABLED: refused groups do not feed
+    the setpoint watchdog, so silence from here on would fault the unit. The
+    verdict waits for a heartbeat sent after the stream ended (the state seen
+    so far may be one heartbeat old). A fault the unit latched is the cause and
+    is reported before any refusal, because every setpoint after a fault is
+    refused with WRONG_STATE.
+    """
     if sup.status.state == NodeState.ENABLED:
         sup.node_control("STOP")
-    time.sleep(0.05)
+    ended = time.monotonic()
+    sup.wait_for(lambda: sup.status.last_heartbeat > ended, 0.5)
+    if sup.status.state not in (NodeState.READY, NodeState.ENABLED):
+        raised = [f for f in sup.faults if f.active]
+        faults = "; ".join(f.words() for f in raised[-3:]) or sup.state_name()
+        raise UnitFault(f"the unit stopped {during}: {faults}")
     if len(sup.refusals) > refusals_before:
         from turbot.supervisor import Refused
 
         r = sup.refusals[refusals_before]
-        raise Refused("configuration setpoint", int(r["result"]), int(r.get("detail", 255)))
-    if sup.status.state not in (NodeState.READY, NodeState.ENABLED):
-        faults = "; ".join(f.words() for f in sup.faults[-3:]) or sup.state_name()
-        raise UnitFault(f"the unit stopped while streaming: {faults}")
-    return streamer
+        raise Refused(what, int(r["result"]), int(r.get("detail", 255)))

@@ -17,9 +17,10 @@ import time
 import numpy as np
 
 from turbot.cli.common import add_unit_arguments, connected
-from turbot.cli.motion import enabled, measured_configuration
+from turbot.cli.motion import enabled, end_stream, measured_configuration
 from turbot.exitcodes import ExitCode, UserError
-from turbot.supervisor import NodeState, Refused, SetpointStreamer, Supervisor, UnitFault
+from turbot.profile import param_by_name
+from turbot.supervisor import NodeState, SetpointStreamer, Supervisor
 from turbot.tracking import compare
 
 MASTERS = ("circle", "retroflexion", "retraction")
@@ -88,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
 
     master = _master(args.master, args.scale, args.duration)
     with connected(args) as sup, enabled(sup):
+        # Lateness is judged against the unit's own watchdog, as configured.
+        sup_watchdog_ms = sup.param("READ", param_by_name("watchdog_timeout_ms").id)
         streamer = SetpointStreamer(sup, args.rate)
         unit = CanUnit(sup, streamer)
         loop = TeleopLoop(unit, master, FixedCamera(), scale=args.scale, dt_s=1.0 / args.rate)
@@ -96,32 +99,35 @@ def run(args: argparse.Namespace) -> int:
         cases: set[int] = set()
         start = time.monotonic()
         k = 0
+        lateness_s: list[float] = []
         while k * streamer.period_s < args.duration:
             deadline = start + k * streamer.period_s
             now = time.monotonic()
             if now < deadline:
                 time.sleep(deadline - now)
+            lateness_s.append(time.monotonic() - deadline)
             if sup.status.state != NodeState.ENABLED or len(sup.refusals) > refusals:
                 break
             step = loop.step(now_s=k * streamer.period_s)
             cases.add(int(step.case))
             k += 1
-        final = unit.sent_psi[-1] if unit.sent_psi else measured_configuration(sup)
-        for _ in range(int(0.3 * args.rate)):  # hold, then end the stream deliberately
-            unit.send_setpoint(final)
-            time.sleep(streamer.period_s)
-        if sup.status.state == NodeState.ENABLED:
-            sup.node_control("STOP")
-        if len(sup.refusals) > refusals:
-            r = sup.refusals[refusals]
-            raise Refused("teleoperation setpoint", int(r["result"]), int(r.get("detail", 255)))
-        if sup.status.state not in (NodeState.READY, NodeState.ENABLED):
-            raise UnitFault(f"the unit stopped during teleoperation: {sup.state_name()}")
+        if sup.status.state == NodeState.ENABLED and len(sup.refusals) == refusals:
+            final = unit.sent_psi[-1] if unit.sent_psi else measured_configuration(sup)
+            for _ in range(int(0.3 * args.rate)):  # hold, then end the stream deliberately
+                unit.send_setpoint(final)
+                time.sleep(streamer.period_s)
+        end_stream(sup, refusals, "teleoperation setpoint", "during teleoperation")
         stats = compare(unit.sent_t, unit.sent_psi, sup.telemetry)
     roman = {1: "I", 2: "II", 3: "III", 4: "IV"}
     print(
         f"teleoperation: {k} steps at {args.rate:g} Hz, sheath cases "
         f"{', '.join(roman[c] for c in sorted(cases))}"
+    )
+    late_ms = np.array(lateness_s) * 1e3
+    print(
+        f"  loop lateness:       p50 {np.median(late_ms):.2f} ms, p99 "
+        f"{np.percentile(late_ms, 99):.2f} ms, max {late_ms.max():.2f} ms "
+        f"(setpoint watchdog {sup_watchdog_ms:g} ms)"
     )
     print("\n".join(stats.lines()))
     if hasattr(master, "close"):
