@@ -29,6 +29,9 @@ def _serve_parser(sub) -> None:
         help="order of one node's own pending frames: by identifier (controller "
         "mailboxes, default) or first-in first-out (a SocketCAN qdisc)",
     )
+    p.add_argument(
+        "--rt-priority", type=int, default=40, help="SCHED_FIFO priority, 0 = none (default 40)"
+    )
     p.add_argument("--tx-queue", type=int, default=256, help="pending frames per node")
     p.add_argument("--stats-json", help="write the final statistics here")
     p.add_argument("--quiet", action="store_true", help="no statistics table on exit")

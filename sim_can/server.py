@@ -375,6 +375,21 @@ def _tight_timer_slack() -> bool:
         return False
 
 
+def _realtime(priority: int) -> bool:
+    """SCHED_FIFO for the bus: a wire is never late because a build is running.
+
+    Below turbot-fw's loop (50) and above commanding hosts (20). Best effort:
+    False where not permitted; the server never spins (it sleeps in select).
+    """
+    if priority <= 0:
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError, AttributeError):
+        return False
+    return True
+
+
 def serve(args) -> int:
     faults = Faults(
         drop=args.drop,
@@ -416,6 +431,12 @@ def serve(args) -> int:
             return 2
     server.install_signal_handlers()
     _tight_timer_slack()
+    if not _realtime(args.rt_priority) and args.rt_priority > 0:
+        print(
+            f"sim_can: warning: SCHED_FIFO {args.rt_priority} not permitted: "
+            "deliveries may be late on a loaded machine",
+            file=sys.stderr,
+        )
     host, port = server.address
     print(
         f"sim_can: bus {args.bus} at {host}:{port}, {args.bitrate // 1000} kbit/s "

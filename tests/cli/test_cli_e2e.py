@@ -50,6 +50,11 @@ def turbot(sim, *args: str, timeout: float = 60.0) -> subprocess.CompletedProces
     )
 
 
+def _fifo_permitted() -> bool:
+    probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))"
+    return subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
+
+
 def assert_user_error(p: subprocess.CompletedProcess, code: ExitCode, words: str) -> None:
     assert p.returncode == code, (p.returncode, p.stdout, p.stderr)
     assert words in p.stderr, p.stderr
@@ -210,6 +215,8 @@ def test_track_retraction_through_the_sheath_cases(sim):
     assert turbot(sim, "jog", "--insertion", "0").returncode == 0
     p = turbot(sim, "track", "--master", "nonsense")
     assert_user_error(p, ExitCode.USAGE, "--master nonsense")
+    p = turbot(sim, "status", "--once", "--rt-priority", "100")
+    assert_user_error(p, ExitCode.USAGE, "--rt-priority 100 outside 0..99")
 
 
 def test_enable_disable_estop_clear(sim):
@@ -226,6 +233,10 @@ def test_enable_disable_estop_clear(sim):
     time.sleep(1.0)
     p = turbot(sim, "status", "--json")
     assert json.loads(p.stdout)["state"] == "ENABLED"
+    # A commanding host runs SCHED_FIFO (below turbot-fw's 50) where permitted,
+    # so a loaded machine does not starve the stream feeding the watchdog.
+    expected = os.SCHED_FIFO if _fifo_permitted() else os.SCHED_OTHER
+    assert os.sched_getscheduler(holder.pid) == expected
     out, _ = holder.communicate(timeout=20)
     assert holder.returncode == 0 and "disabled, unit is READY" in out, out
     p = turbot(sim, "estop")

@@ -10,12 +10,25 @@ from collections.abc import Iterator
 
 from turbot.bus import add_bus_arguments, open_bus_from_args
 from turbot.exitcodes import ExitCode, UserError
+from turbot.realtime import DEFAULT_PRIORITY, request_fifo
 from turbot.supervisor import Supervisor
 
 
 def add_unit_arguments(p: argparse.ArgumentParser) -> None:
     add_bus_arguments(p)
     p.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for the unit")
+    add_realtime_argument(p)
+
+
+def add_realtime_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        default=None,
+        metavar="P",
+        help=f"SCHED_FIFO priority of a commanding host, 0 = none "
+        f"(default {DEFAULT_PRIORITY}, quietly skipped where not permitted)",
+    )
 
 
 @contextlib.contextmanager
@@ -28,6 +41,7 @@ def connected(args: argparse.Namespace, passive: bool = False) -> Iterator[Super
     """
     if not 1 <= args.node_id <= 63:
         raise UserError(f"--node-id {args.node_id} outside 1..63", ExitCode.USAGE)
+    realtime(getattr(args, "rt_priority", None), apply=not passive)
     bus = open_bus_from_args(args)
     sup = Supervisor(bus, node_id=args.node_id, heartbeat_hz=0.0 if passive else 10.0)
     try:
@@ -37,6 +51,25 @@ def connected(args: argparse.Namespace, passive: bool = False) -> Iterator[Super
     finally:
         sup.close()
         bus.shutdown()
+
+
+def realtime(priority: int | None, apply: bool = True) -> None:
+    """SCHED_FIFO for a commanding host, before its threads start (they inherit it).
+
+    None asks for the default and says nothing where it is not permitted; an
+    explicit priority that is refused gets one warning line.
+    """
+    if priority is not None and not 0 <= priority <= 99:
+        raise UserError(f"--rt-priority {priority} outside 0..99", ExitCode.USAGE)
+    if not apply:  # a passive monitor stays SCHED_OTHER
+        return
+    wanted = DEFAULT_PRIORITY if priority is None else priority
+    if not request_fifo(wanted) and priority:
+        print(
+            f"turbot: warning: SCHED_FIFO {priority} not permitted: streaming may be late "
+            "on a loaded machine",
+            file=sys.stderr,
+        )
 
 
 def progress_bar(fraction: float, width: int = 24) -> str:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import can
 
+from turbot.cli.common import add_realtime_argument, realtime
 from turbot.cli.home_cmd import home
 from turbot.cli.motion import enabled, measured_configuration, stream
 from turbot.cli.plot_cmd import plot_recording
@@ -31,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trajectory", choices=sorted(BUILTIN), default="bend")
     p.add_argument("--rate", type=float, default=250.0, help="streaming rate, Hz")
     p.add_argument("--seed", type=int, default=1)
+    add_realtime_argument(p)
     p.set_defaults(handler=run)
 
 
@@ -47,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
     log_path = out / "demo.log"
     step("starting the sim bus and turbot-fw (the firmware with its plant model)")
     with SimulatedUnit(seed=args.seed) as unit:
+        realtime(args.rt_priority)  # after the children start: they set their own
         kwargs = unit.bus_kwargs()
         bus = can.Bus(**kwargs)
         rec_bus = can.Bus(**kwargs)
