@@ -53,6 +53,31 @@ constexpr float kPeriodS = 0.001f;
 // A stall longer than this is not simulated tick by tick for the plant.
 constexpr uint32_t kMaxPlantPeriods = 1000;
 
+// One line on which parameter set the unit started with: the power-cut tests
+// (tests/powercut) and an operator read it; PARAM_STORE_CORRUPT is also on the bus.
+void report_param_load(const char* path, const turbot::core::ParamStore& store) {
+  using turbot::core::LoadResult;
+  if (path == nullptr) {
+    std::fprintf(stderr, "turbot-fw: parameters: defaults (no --params file)\n");
+    return;
+  }
+  switch (store.last_load()) {
+    case LoadResult::kSlotA:
+    case LoadResult::kSlotB:
+      std::fprintf(stderr, "turbot-fw: parameters: slot %c, sequence %lu\n",
+                   store.last_load() == LoadResult::kSlotA ? 'A' : 'B',
+                   static_cast<unsigned long>(store.sequence()));
+      break;
+    case LoadResult::kDefaultsEmpty:
+      std::fprintf(stderr, "turbot-fw: parameters: defaults (empty store)\n");
+      break;
+    case LoadResult::kDefaults:
+      std::fprintf(stderr,
+                   "turbot-fw: parameters: defaults, PARAM_STORE_CORRUPT (no valid slot)\n");
+      break;
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -104,6 +129,7 @@ int main(int argc, char** argv) {
                    std::strerror(errno));
       return 2;
     }
+    file_nvm.set_write_delay_us(opt.nvm_write_delay_us);
     nvm = &file_nvm;
   }
 
@@ -124,6 +150,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "turbot-fw: the control core refused to start (Unit::init)\n");
     return 1;
   }
+  report_param_load(opt.params, unit->param_store());
   auto run = std::make_unique<app::RunStats>();  // histograms: ~160 kB, not on the stack
   auto window = std::make_unique<hal_linux::JitterWindow>();
   run->node_id = opt.node_id;

@@ -146,6 +146,14 @@ bool parse_options(int argc, char** argv, Options& opt, char* err, size_t err_si
         return false;
       }
       opt.connect_timeout_ms = static_cast<int>(v);
+    } else if (!std::strcmp(a, "--nvm-write-delay-us")) {
+      const char* s = value(a);
+      if (!s) return false;
+      if (!parse_long(s, 0, 1000000, &v)) {
+        std::snprintf(err, err_size, "--nvm-write-delay-us '%s': must be 0..1000000", s);
+        return false;
+      }
+      opt.nvm_write_delay_us = static_cast<uint32_t>(v);
     } else {
       std::snprintf(err, err_size, "unknown option '%s' (see --help)", a);
       return false;
@@ -179,6 +187,9 @@ void print_usage(const char* argv0) {
       "  --no-mlock             do not lock memory\n"
       "  --name NAME            node label on the sim bus (default turbot-fw-N)\n"
       "  --connect-timeout-ms T time to reach the sim bus at start (default 2000)\n"
+      "  --nvm-write-delay-us N test only (power-cut tests): write the --params file one\n"
+      "                         4-byte word / 256-byte erase step at a time and sleep N us\n"
+      "                         after each, so a kill can land inside a SAVE (default 0)\n"
       "\n"
       "Exit codes: 0 clean stop (SIGINT/SIGTERM/--duration), 1 internal failure,\n"
       "2 bad arguments, bus not there, profile mismatch or unusable parameter file.\n",

@@ -23,6 +23,7 @@ struct Options {
   int rt_priority = 50;  // SCHED_FIFO priority; 0 = stay SCHED_OTHER
   bool mlock = true;
   int connect_timeout_ms = 2000;
+  uint32_t nvm_write_delay_us = 0;  // test-only: slow, word-by-word NVM writes (power cuts)
   bool help = false;
 };
 

@@ -134,6 +134,8 @@ class Unit {
   static float soft_limit_mm(int joint);
   const FaultLatch& faults() const { return faults_; }
   const RxStats& rx_stats() const { return rx_; }
+  // Which slot (or defaults) init()/RESET/LOAD loaded, and its sequence.
+  const ParamStore& param_store() const { return store_; }
   const Homing& homing() const { return homing_; }
   const JointMap& joint_map() const { return map_; }
   const SegmentEstimate& measured_segment(int s) const { return estimate_[s]; }

@@ -1,5 +1,7 @@
 #include "sim/sim_hal.h"
 
+#include <time.h>
+
 #include <cstring>
 
 namespace turbot::sim {
@@ -105,25 +107,47 @@ bool FileNvm::read(size_t offset, void* dst, size_t len) {
   return std::fread(dst, 1, len, file_) == len;
 }
 
+bool FileNvm::put(size_t offset, const void* src, size_t len) {
+  if (std::fseek(file_, static_cast<long>(offset), SEEK_SET) != 0) return false;
+  if (std::fwrite(src, 1, len, file_) != len) return false;
+  return std::fflush(file_) == 0;
+}
+
+void FileNvm::pause() const {
+  // Relative sleep, EINTR ignored: a signal shortens one pause, which only
+  // moves where a kill can land.
+  timespec ts{};
+  ts.tv_sec = static_cast<time_t>(write_delay_us_ / 1000000u);
+  ts.tv_nsec = static_cast<long>(write_delay_us_ % 1000000u) * 1000L;
+  nanosleep(&ts, nullptr);
+}
+
 bool FileNvm::erase(size_t offset, size_t len) {
   if (file_ == nullptr || offset > size_ || len > size_ - offset) return false;
-  if (std::fseek(file_, static_cast<long>(offset), SEEK_SET) != 0) return false;
-  uint8_t ff[256];
+  uint8_t ff[kEraseStepBytes];
   std::memset(ff, 0xFF, sizeof ff);
-  size_t left = len;
-  while (left > 0) {
-    const size_t n = left < sizeof ff ? left : sizeof ff;
-    if (std::fwrite(ff, 1, n, file_) != n) return false;
-    left -= n;
+  // One write(2) per erase step: the fflush after each keeps the stdio buffer
+  // from merging them, so a kill leaves a partly erased region, as a cut does.
+  for (size_t done = 0; done < len;) {
+    const size_t n = (len - done) < sizeof ff ? (len - done) : sizeof ff;
+    if (!put(offset + done, ff, n)) return false;
+    done += n;
+    if (write_delay_us_ > 0) pause();
   }
-  return std::fflush(file_) == 0;
+  return true;
 }
 
 bool FileNvm::write(size_t offset, const void* src, size_t len) {
   if (file_ == nullptr || offset > size_ || len > size_ - offset) return false;
-  if (std::fseek(file_, static_cast<long>(offset), SEEK_SET) != 0) return false;
-  if (std::fwrite(src, 1, len, file_) != len) return false;
-  return std::fflush(file_) == 0;
+  if (write_delay_us_ == 0) return put(offset, src, len);
+  const auto* p = static_cast<const uint8_t*>(src);
+  for (size_t done = 0; done < len;) {
+    const size_t n = (len - done) < kProgramWordBytes ? (len - done) : kProgramWordBytes;
+    if (!put(offset + done, p + done, n)) return false;
+    done += n;
+    pause();
+  }
+  return true;
 }
 
 // --- FrameRing / QueueCan ------------------------------------------------------

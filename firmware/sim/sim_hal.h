@@ -67,6 +67,11 @@ class RamNvm : public hal::Nvm {
 // restart. The file is created (erased, 0xFF) or resized on open.
 class FileNvm : public hal::Nvm {
  public:
+  // Flash-like granules of the slow mode: a 4-byte program word (the STM32F4
+  // programs 32 bits at a time) and a 256-byte erase step.
+  static constexpr size_t kProgramWordBytes = 4;
+  static constexpr size_t kEraseStepBytes = 256;
+
   FileNvm() = default;
   ~FileNvm() override;
   FileNvm(const FileNvm&) = delete;
@@ -76,14 +81,24 @@ class FileNvm : public hal::Nvm {
   void close();
   bool is_open() const { return file_ != nullptr; }
 
+  // Test-only (power-cut tests): > 0 writes every program word and erase step
+  // to the file on its own (written through to the kernel) and sleeps this
+  // long after each, so a SIGKILL of the process lands inside a save and can
+  // tear it at any word. 0 (default): one write per call, no sleep.
+  void set_write_delay_us(uint32_t us) { write_delay_us_ = us; }
+
   size_t size() const override { return size_; }
   bool read(size_t offset, void* dst, size_t len) override;
   bool erase(size_t offset, size_t len) override;
   bool write(size_t offset, const void* src, size_t len) override;
 
  private:
+  bool put(size_t offset, const void* src, size_t len);  // fwrite + fflush
+  void pause() const;                                    // the slow mode's sleep
+
   std::FILE* file_ = nullptr;
   size_t size_ = 0;
+  uint32_t write_delay_us_ = 0;
 };
 
 // A clock that moves only when told (lockstep SIL).
