@@ -50,3 +50,17 @@ def fuzz_build() -> Path:
     for name in FUZZERS:
         assert (build / name).is_file(), name
     return build
+
+
+# --- atheris (the host's decoding): tests/fuzz/test_atheris*.py -------------------
+HOST_FUZZ = REPO / "host" / "fuzz"
+
+
+@pytest.fixture(scope="session")
+def atheris_ready() -> Path:
+    """host/fuzz, once atheris is importable; a missing atheris FAILS (dev extra)."""
+    import importlib.util
+
+    if importlib.util.find_spec("atheris") is None:
+        pytest.fail("atheris is not installed: pip install -e 'host[dev]' (atheris 3.0.0)")
+    return HOST_FUZZ

@@ -65,6 +65,9 @@ class NodeState(enum.IntEnum):
     ESTOP = 6
 
 
+_STATES = frozenset(int(x) for x in NodeState)
+
+
 @dataclass
 class UnitStatus:
     state: NodeState | None = None
@@ -385,6 +388,14 @@ class Supervisor:
             self.rx_errors += 1
             return
         s = d.signals
+        # The DBC gives the wire width, not the valid range: a state or joint
+        # index beyond it is a bad frame to count, not an exception that would
+        # end the receive thread (found by host/fuzz/atheris_supervisor.py).
+        if (d.name == "UNIT_HEARTBEAT" and int(s["state"]) not in _STATES) or (
+            d.name == "JOINT_STATUS" and not 0 <= int(s["joint_index"]) < JOINT_COUNT
+        ):
+            self.rx_errors += 1
+            return
         if d.name == "UNIT_HEARTBEAT":
             self.status.state = NodeState(int(s["state"]))
             self.status.fault_code = int(s["fault_code"])

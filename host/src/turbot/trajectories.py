@@ -106,6 +106,8 @@ def load(path: str | Path) -> Trajectory:
         text = p.read_text()
     except OSError as exc:
         raise TrajectoryError(f"cannot read {p}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise TrajectoryError(f"{p}: not a text file (UTF-8)") from None
     if p.suffix.lower() == ".json":
         try:
             doc = json.loads(text)
@@ -113,8 +115,12 @@ def load(path: str | Path) -> Trajectory:
                 [float(pt["t_s"]), *map(float, pt["psi_deg"]), float(pt.get("q_ins_mm", 0.0))]
                 for pt in doc["points"]
             ]
-        except (ValueError, KeyError, TypeError) as exc:
+        # OverflowError: an integer beyond float; RecursionError: nesting deeper
+        # than the decoder's stack (host/fuzz/atheris_files.py).
+        except (ValueError, KeyError, TypeError, OverflowError, RecursionError) as exc:
             raise TrajectoryError(f"{p}: not a trajectory JSON ({exc})") from None
+        if not rows:
+            raise TrajectoryError(f"{p}: no points")
         if any(len(r) != 8 for r in rows):
             raise TrajectoryError(f"{p}: psi_deg must have 6 angles")
         return _from_degrees(rows)

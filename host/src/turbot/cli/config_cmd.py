@@ -70,7 +70,9 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(
                 f"cannot read {args.file}: {exc.strerror}", ExitCode.FILE_ERROR
             ) from None
-        except (ValueError, AttributeError, TypeError):
+        # OverflowError: an integer beyond float; RecursionError: nesting deeper
+        # than the JSON decoder's stack (host/fuzz/atheris_files.py).
+        except (ValueError, AttributeError, TypeError, OverflowError, RecursionError):
             raise UserError(
                 f"{args.file}: not a parameter dump (JSON name: value)", ExitCode.FILE_ERROR
             ) from None
