@@ -14,6 +14,7 @@ run here against the same rig.
 from __future__ import annotations
 
 import os
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -102,3 +103,18 @@ def test_sigkill_during_save_never_loses_the_last_good_set(tmp_path: Path) -> No
     # uniform delays over 1.1 x the save put ~90 % there, most in programming.
     assert log.landed["torn"] >= TRIALS // 2, log.landed
     assert log.torn_phase["program"] >= TRIALS // 3, log.torn_phase
+
+
+@pytest.mark.parametrize("bad", ["-1", "1000001", "12us", ""])
+def test_nvm_write_delay_option_is_checked(bad: str) -> None:
+    from turbot.simulation import firmware_binary
+
+    res = subprocess.run(
+        [str(firmware_binary()), "--nvm-write-delay-us", bad, "--bus", "sim:127.0.0.1:1"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=10,
+    )
+    assert res.returncode == 2, res.stderr
+    assert f"--nvm-write-delay-us '{bad}': must be 0..1000000" in res.stderr
