@@ -67,6 +67,13 @@ if(TURBOT_HOST_TOOLS)
     include(${CMAKE_CURRENT_SOURCE_DIR}/app/turbot_fw.cmake)  # Linux CAN backends, --profile
   endif()
 
+  # vcan0 in the QEMU harness <-> the sim bus server on the host (sim_can/vcan_vm).
+  if(TARGET turbot_hal_linux)
+    add_executable(turbot-canbridge ${CMAKE_CURRENT_SOURCE_DIR}/tools/canbridge/canbridge.cpp)
+    target_link_libraries(turbot-canbridge PRIVATE turbot_hal_linux turbot_core)
+    target_compile_options(turbot-canbridge PRIVATE ${TURBOT_CORE_WARNINGS})
+  endif()
+
   add_subdirectory(tests)
   add_subdirectory(bench)
 endif()

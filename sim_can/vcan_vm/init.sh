@@ -111,8 +111,20 @@ done
 # vcan0 is created with the host's iproute2 (busybox ip has no "type vcan"),
 # in one batch because every exec from the 9p root costs time under TCG.
 say "kernel $(uname -r)"
-printf '%s\n' 'link set lo up' 'link add dev vcan0 type vcan' 'link set up vcan0' \
-  'link show vcan0' | in_root "$IP" -details -batch - || fail "cannot create vcan0"
+# With run.sh --net the VM has a virtio NIC on QEMU user networking (slirp):
+# the fixed guest address 10.0.2.15, and the host's loopback seen as 10.0.2.2.
+BATCH="link set lo up
+link add dev vcan0 type vcan
+link set up vcan0"
+if [ -e /sys/class/net/eth0 ]; then
+  BATCH="$BATCH
+addr add 10.0.2.15/24 dev eth0
+link set eth0 up
+route add default via 10.0.2.2"
+  say "eth0 10.0.2.15/24; the host's 127.0.0.1 is 10.0.2.2"
+fi
+printf '%s\nlink show vcan0\n' "$BATCH" | in_root "$IP" -details -batch - ||
+  fail "cannot create vcan0"
 
 # CMD's stdout is a tty only if the caller's is (job/tty): a CI log should
 # not fill with colour codes and progress bars because ttyS0 is a terminal.

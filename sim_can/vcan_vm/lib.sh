@@ -20,7 +20,9 @@ VV_EXIT_NO_BOOT=125    # setup failed, QEMU did not start, or the guest never bo
 
 # Modules the guest needs beyond the built-in kernel. can-bcm: python-can's
 # socketcan backend sends periodic frames through the broadcast manager.
-VV_MODULES=(virtio_pci 9pnet_virtio 9p can can-raw can-bcm can-isotp vcan)
+# virtio_net: the NIC of run.sh --net (QEMU user networking), through which
+# turbot-canbridge joins vcan0 to a sim bus server on the host.
+VV_MODULES=(virtio_pci 9pnet_virtio 9p can can-raw can-bcm can-isotp vcan virtio_net)
 VV_HOST_PACKAGES=(qemu-system-x86 busybox-static can-utils iproute2)
 
 vv_log() { echo "vcan_vm: $*" >&2; }
@@ -133,7 +135,9 @@ vv_pick_image() {
 vv_ensure_kernel() {
   local pkg=""
   [[ -f $VV_CACHE/kernel/current ]] && pkg=$(<"$VV_CACHE/kernel/current")
-  if [[ -n $pkg && -f $VV_CACHE/kernel/$pkg/vmlinuz && -f $VV_CACHE/kernel/$pkg/modules.list ]]; then
+  # A cache made for another module list (an older lib.sh) is fetched again.
+  if [[ -n $pkg && -f $VV_CACHE/kernel/$pkg/vmlinuz && -f $VV_CACHE/kernel/$pkg/modules.list &&
+    $(cat "$VV_CACHE/kernel/$pkg/modules.want" 2>/dev/null) == "${VV_MODULES[*]}" ]]; then
     VV_KERNEL_DIR=$VV_CACHE/kernel/$pkg
     vv_pick_image
     return 0
@@ -166,6 +170,7 @@ vv_ensure_kernel() {
     cp "$ko" "$out/modules/"
     basename "$ko" >>"$out/modules.list"
   done
+  echo "${VV_MODULES[*]}" >"$out/modules.want"
   mkdir -p "$VV_CACHE/kernel"
   rm -rf "${VV_CACHE:?}/kernel/$pkg"
   mv "$out" "$VV_CACHE/kernel/$pkg"

@@ -33,6 +33,10 @@
 #   --vm | --native  force a mode [TURBOT_VCAN_MODE=auto|vm|native]
 #   --mem MIB        guest memory [TURBOT_VCAN_MEM, 512]
 #   --smp N          guest CPUs [TURBOT_VCAN_SMP, 1]
+#   --net            a virtio NIC on QEMU user networking: the guest is
+#                    10.0.2.15 and reaches the host's 127.0.0.1 as 10.0.2.2
+#                    (turbot-canbridge joins vcan0 to a sim bus server there)
+#                    [TURBOT_VCAN_NET=1]
 #   --verbose        show the guest kernel's log
 # Other knobs: TURBOT_VCAN_CACHE (cache dir, default /var/cache/turbot-vcan),
 #   TURBOT_VCAN_KERNEL (kernel image to boot instead of the cached one),
@@ -49,6 +53,7 @@ boot_timeout_s=${TURBOT_VCAN_BOOT_TIMEOUT:-120}
 mode=${TURBOT_VCAN_MODE:-auto}
 mem_mib=${TURBOT_VCAN_MEM:-512}
 smp=${TURBOT_VCAN_SMP:-1}
+net=${TURBOT_VCAN_NET:-0}
 verbose=0
 shares_rw=()
 shares_ro=()
@@ -72,6 +77,7 @@ while [[ $# -gt 0 ]]; do
     --mem) mem_mib=${2:?}; shift 2 ;;
     --smp) smp=${2:?}; shift 2 ;;
     --verbose) verbose=1; shift ;;
+    --net) net=1; shift ;;
     --) shift; break ;;
     -h | --help) usage ;;
     *) echo "vcan_vm: unknown option $1" >&2; usage ;;
@@ -182,7 +188,7 @@ fi
   fi
   echo 'export PYTHONDONTWRITEBYTECODE=1 TURBOT_VCAN_GUEST=1'
   # A harness started by CMD finds vcan0 here and runs natively, not nested.
-  echo 'unset TURBOT_VCAN_MODE TURBOT_VCAN_KERNEL'
+  echo 'unset TURBOT_VCAN_MODE TURBOT_VCAN_KERNEL TURBOT_VCAN_NET'
   # A pyenv shim is a chain of bash scripts: 0.1 s here, 6-7 s under TCG. Put
   # the interpreter pyenv would pick (for this cwd) ahead of the shims instead.
   if [[ :$PATH: == *"/.pyenv/shims:"* && ${TURBOT_VCAN_KEEP_PATH:-0} != 1 ]] &&
@@ -215,11 +221,14 @@ qemu_args=(
   -virtfs "local,path=$job,mount_tag=turbotjob,security_model=none"
   "${qemu_shares[@]}"
 )
+# romfile= : no PXE option ROM (the kernel is booted directly; ipxe-qemu is a
+# recommends, not installed).
+[[ $net == 1 ]] && qemu_args+=(-netdev "user,id=net0" -device "virtio-net-pci,netdev=net0,romfile=")
 # Extra QEMU arguments, split on blanks (for experiments; no quoting).
 read -r -a extra_qemu_args <<<"${TURBOT_VCAN_QEMU_ARGS:-}"
 qemu_args+=("${extra_qemu_args[@]}")
 
-vv_log "booting the VM (TCG, ${mem_mib} MiB, ${smp} CPU) for: $*"
+vv_log "booting the VM (TCG, ${mem_mib} MiB, ${smp} CPU$([[ $net == 1 ]] && echo ', user net')) for: $*"
 t_qemu=$(date +%s.%N)
 # If this script is SIGKILLed (say, by a test runner's timeout) no trap runs:
 # the parent-death signal still takes QEMU down instead of leaving it spinning.

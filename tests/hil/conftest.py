@@ -1,9 +1,16 @@
 """Fixtures for the HIL suite: the real turbot-fw on the sim bus or on vcan0.
 
-`unit` is parametrised over the two transports. The vcan variant needs a real
-vcan0: it runs where the kernel has one (natively, or inside the QEMU harness
-of sim_can/vcan_vm, which tests/hil/test_hil_vcan_vm.py drives); elsewhere it
-is deselected, never passed.
+`unit` is parametrised over the two transports, with the same tests and the
+same criteria. The vcan variant puts turbot-fw on a real vcan0 (its SocketCAN
+backend) with candump capturing it:
+  - natively where this kernel has a vcan0 (the host uses python-can's
+    socketcan interface on it);
+  - otherwise in the QEMU harness (sim_can/vcan_vm, one VM per test): only
+    C++ runs in the guest (turbot-fw, candump, turbot-canbridge) and the host
+    stays native, reaching vcan0 through a sim bus server on this machine
+    that the bridge joins over QEMU user networking (sim_can/vcan_vm/vm_unit.py).
+    A VM that cannot start, or a guest run that does not end cleanly, is an
+    error of the test, never a skip or a pass.
 """
 
 from __future__ import annotations
@@ -23,6 +30,8 @@ import pytest
 from turbot.simulation import SimulatedUnit, firmware_binary
 from turbot.supervisor import Supervisor
 
+from sim_can.vcan_vm.vm_unit import VmResult, VmUnit, firmware_loop_summary
+
 VCAN = os.environ.get("TURBOT_VCAN", "vcan0")
 
 
@@ -37,27 +46,6 @@ class UnitUnderTest:
     sup: Supervisor
     capture: Path | None = None
     stream_hz: float = 250.0
-
-
-# Inside the QEMU harness (TCG, no KVM here) Python runs 20-25x slower: a host
-# decoding 2300 telemetry frames/s and streaming 250 Hz saturates its vCPU and
-# the unit's 50 ms watchdog rightly fires. The vcan variant tests the
-# transport, so it asks the unit (through its own parameters) for lighter
-# telemetry and a longer watchdog, and streams at the seed's 125 Hz.
-VCAN_PARAMS = {
-    "joint_status_period_ms": 50.0,
-    "config_status_period_ms": 50.0,
-    "watchdog_timeout_ms": 500.0,
-    "host_heartbeat_timeout_ms": 3000.0,
-}
-
-
-def _lighten(sup: Supervisor) -> None:
-    from turbot.profile import param_by_name
-
-    sup.wait_for_unit(10.0)
-    for name, value in VCAN_PARAMS.items():
-        sup.param("WRITE", param_by_name(name).id, value, timeout_s=2.0)
 
 
 def _start_vcan_firmware(tmp: Path) -> tuple[subprocess.Popen, subprocess.Popen | None, Path]:
@@ -76,22 +64,28 @@ def _start_vcan_firmware(tmp: Path) -> tuple[subprocess.Popen, subprocess.Popen 
     return fw, dump, capture
 
 
-@pytest.fixture(params=["sim", "vcan"])
+# Facts of each VM run, for the session's summary (the CI log shows them).
+VM_RUNS: list[tuple[str, VmResult]] = []
+
+
+def _vm_unit_checked(vm: VmUnit, test_id: str) -> None:
+    """End the VM run; any loss on the way between vcan0 and the host fails the test."""
+    result = vm.stop()  # raises VmUnitError on a failed or silent guest
+    VM_RUNS.append((test_id, result))
+    b = result.bridge
+    assert b, "the bridge printed no counters:\n" + result.log[-3000:]
+    lost = {k: b[k] for k in ("can_rx_overflow", "sim_rx_overflow", "kernel_drops") if b[k]}
+    assert not lost, f"frames lost in the bridge: {lost}"
+
+
+@pytest.fixture(params=["sim", pytest.param("vcan", marks=[pytest.mark.vcan, pytest.mark.slow])])
 def unit(request, tmp_path) -> Iterator[UnitUnderTest]:
-    if request.param == "vcan":
-        if not vcan_available():
-            pytest.skip(
-                f"no {VCAN} here: the vcan variant runs inside the QEMU harness "
-                "(tests/hil/test_hil_vcan_vm.py)"
-            )
+    if request.param == "vcan" and vcan_available():
         fw, dump, capture = _start_vcan_firmware(tmp_path)
         bus = can.Bus(interface="socketcan", channel=VCAN)
         sup = Supervisor(bus).start()
         try:
-            _lighten(sup)
-            yield UnitUnderTest(
-                "vcan", {"interface": "socketcan", "channel": VCAN}, sup, capture, stream_hz=125.0
-            )
+            yield UnitUnderTest("vcan", {"interface": "socketcan", "channel": VCAN}, sup, capture)
         finally:
             sup.close()
             bus.shutdown()
@@ -102,6 +96,17 @@ def unit(request, tmp_path) -> Iterator[UnitUnderTest]:
                 dump.terminate()
                 dump.wait(timeout=5)
         return
+    if request.param == "vcan":
+        vm = VmUnit(tmp_path / "vm", firmware_binary()).start()
+        bus = can.Bus(**vm.bus_kwargs())
+        sup = Supervisor(bus).start()
+        try:
+            yield UnitUnderTest("vcan", vm.bus_kwargs(), sup, vm.capture)
+        finally:
+            sup.close()
+            bus.shutdown()
+            _vm_unit_checked(vm, request.node.name)
+        return
     with SimulatedUnit() as sim:
         bus = can.Bus(**sim.bus_kwargs())
         sup = Supervisor(bus).start()
@@ -110,3 +115,20 @@ def unit(request, tmp_path) -> Iterator[UnitUnderTest]:
         finally:
             sup.close()
             bus.shutdown()
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    if not VM_RUNS:
+        return
+    tr = terminalreporter
+    tr.section("HIL over a real vcan0 in the QEMU VM")
+    first = VM_RUNS[0][1]
+    tr.write_line(f"guest kernel {first.kernel}; vcan0:")
+    for line in first.vcan0.splitlines():
+        tr.write_line("  " + line.strip())
+    for test_id, r in VM_RUNS:
+        b = r.bridge
+        tr.write_line(
+            f"{test_id}: kernel {r.kernel}, bridge {b.get('to_sim')} frames to the host, "
+            f"{b.get('to_can')} to vcan0; {firmware_loop_summary(r.fw_stats)}"
+        )

@@ -37,6 +37,10 @@ class SimBusCan final : public LinuxCan {
   const char* describe() const override { return describe_; }
 
   uint64_t reconnects() const { return reconnects_; }
+  // The socket (-1 while closed) and whether bytes wait for it to take them,
+  // for a process that waits in poll() between passes (turbot-canbridge).
+  int fd() const { return fd_; }
+  bool tx_backlog() const { return out_len_ > 0 || !tx_.empty(); }
 
  private:
   enum class State : uint8_t { kClosed, kConnecting, kHello, kOpening, kRawmode, kOpen };

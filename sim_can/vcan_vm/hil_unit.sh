@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# The unit side of the HIL suite over a real vcan0, run by run.sh --net in the
+# QEMU guest (tests/hil/conftest.py starts it, one VM per test):
+#
+#   hil_unit.sh FW BRIDGE PORT OUT
+#
+#   candump -L vcan0          > OUT/candump.log   (the third-party capture)
+#   FW --bus socketcan:vcan0  (turbot-fw on its real SocketCAN backend)
+#   BRIDGE vcan0 <-> sim bus server at 10.0.2.2:PORT (the host's 127.0.0.1)
+#
+# Only C++ runs here (and candump): the Python host stays native, outside the
+# VM, where it can stream 250 Hz. The run ends when the host closes the sim
+# bus server (the bridge exits on that); then turbot-fw gets SIGTERM (motors
+# off, --stats-json written) and candump SIGINT (flushes its log). Exit status:
+# the first of the bridge's or turbot-fw's that is not 0.
+set -u
+fw=${1:?FW}
+bridge=${2:?BRIDGE}
+port=${3:?PORT}
+out=${4:?OUT}
+
+# candump must not lose frames in its socket while the (emulated, slow) CPU
+# is busy: a 4 MiB receive buffer, and SCHED_FIFO just below the bridge.
+chrt -f 30 candump -L -r 4194304 vcan0 >"$out/candump.log" 2>"$out/candump.err" &
+dump=$!
+"$fw" --bus socketcan:vcan0 --node-id 1 --params /tmp/turbot-params.bin \
+  --stats-json "$out/fw-stats.json" >"$out/fw.log" 2>&1 &
+fwpid=$!
+# The bridge moves every frame between vcan0 and the host: below turbot-fw's
+# SCHED_FIFO 50 (the control loop first), above candump and everything else.
+chrt -f 40 "$bridge" --can vcan0 --sim "10.0.2.2:$port" --exit-on-disconnect \
+  --connect-timeout-s 60 >"$out/bridge.log" 2>&1
+bridge_rc=$?
+kill -TERM "$fwpid" 2>/dev/null
+wait "$fwpid"
+fw_rc=$?
+kill -INT "$dump" 2>/dev/null
+wait "$dump"
+echo "hil_unit: bridge exit $bridge_rc, turbot-fw exit $fw_rc"
+cat "$out/bridge.log"
+[[ $bridge_rc == 0 ]] || exit "$bridge_rc"
+exit "$fw_rc"
