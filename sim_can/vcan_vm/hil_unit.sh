@@ -28,8 +28,10 @@ dump=$!
 fwpid=$!
 # The bridge moves every frame between vcan0 and the host: below turbot-fw's
 # SCHED_FIFO 50 (the control loop first), above candump and everything else.
+# TURBOT_CANBRIDGE_ARGS: extra bridge options (experiments), split on blanks.
+# shellcheck disable=SC2086
 chrt -f 40 "$bridge" --can vcan0 --sim "10.0.2.2:$port" --exit-on-disconnect \
-  --connect-timeout-s 60 >"$out/bridge.log" 2>&1
+  --connect-timeout-s 60 ${TURBOT_CANBRIDGE_ARGS:-} >"$out/bridge.log" 2>&1
 bridge_rc=$?
 kill -TERM "$fwpid" 2>/dev/null
 wait "$fwpid"

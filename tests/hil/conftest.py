@@ -74,7 +74,7 @@ def _vm_unit_checked(vm: VmUnit, test_id: str) -> None:
     VM_RUNS.append((test_id, result))
     b = result.bridge
     assert b, "the bridge printed no counters:\n" + result.log[-3000:]
-    lost = {k: b[k] for k in ("can_rx_overflow", "sim_rx_overflow", "kernel_drops") if b[k]}
+    lost = {k: b[k] for k in ("sim_rx_overflow", "kernel_drops", "io_errors") if b[k]}
     assert not lost, f"frames lost in the bridge: {lost}"
 
 

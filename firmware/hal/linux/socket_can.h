@@ -39,9 +39,6 @@ class SocketCan final : public LinuxCan {
 
   uint64_t reopens() const { return reopens_; }
   uint32_t kernel_drops() const { return kernel_drops_; }
-  // The socket (-1 while closed), for a process that waits in poll() between
-  // passes instead of on a fixed period (turbot-canbridge).
-  int fd() const { return fd_; }
 
  private:
   bool open_socket(char* err, size_t err_size);

@@ -9,15 +9,24 @@
 // backend, and back. Every frame the unit sends or receives crosses the real
 // vcan0, where candump sees it.
 //
-// It reuses both Linux CAN backends of turbot-fw as they are, so it carries
-// exactly what the firmware would see through them:
-//   - frames whose identifier addresses node --node-id (low 6 bits) and id 0
-//     (ESTOP to every node): the HIL bus has one unit, so that is all traffic;
-//   - data frames only: error frames become bus events in each backend and are
-//     counted, not forwarded (a bus-off of the sim bus is not a bus-off of
-//     vcan0).
-// A frame the destination cannot take yet (queue full, socket buffer full)
-// waits here and is retried on the next pass; nothing is dropped silently.
+// The sim bus side is turbot-fw's own sim bus backend (SimBusCan: the
+// socketcand handshake, reconnects, its counters). The vcan0 side is a raw
+// CAN socket of its own, not the SocketCan backend: a node's backend reads
+// everything waiting into a 256-frame queue each tick and counts the rest as
+// overflow, which is right for the firmware (stale frames are worth nothing)
+// but would make the bridge lose frames whenever the emulated CPU stalls. Here
+// every frame waits where it is until the other side can take it:
+//   - vcan0 -> sim bus: read one frame at a time, only while the sim backend
+//     accepts; the socket has a large receive buffer (SO_RCVBUFFORCE) and any
+//     frame the kernel still drops is counted (SO_RXQ_OVFL);
+//   - sim bus -> vcan0: the TCP socket's receive buffer is kept small, so TCP
+//     flow control holds frames in the server instead of overflowing the
+//     backend's queue after a stall.
+// Carried: standard-identifier data frames of every node (the socket has no
+// filter and does not see its own frames); not carried: error frames, which
+// each side counts (a bus-off of the sim bus is not a bus-off of vcan0).
+// A frame the destination cannot take yet is held and retried; nothing is
+// dropped silently: every loss is a counter in the exit line.
 // It sleeps in poll() on both sockets and passes frames on as they arrive:
 // the latency it adds is one wake-up of this process per hop.
 //
@@ -25,9 +34,14 @@
 // closes the connection after it was open (the HIL harness ends a run that
 // way). Prints one JSON line of counters on exit.
 
+#include <linux/can.h>
+#include <net/if.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <csignal>
@@ -37,7 +51,6 @@
 
 #include "hal/linux/linux_clock.h"
 #include "hal/linux/sim_bus_can.h"
-#include "hal/linux/socket_can.h"
 
 namespace {
 
@@ -52,6 +65,7 @@ struct Options {
   uint8_t node_id = 1;
   long connect_timeout_s = 120;
   bool exit_on_disconnect = false;
+  long sim_rcvbuf = 2048;  // bytes asked of SO_RCVBUF on the sim bus socket; 0 = kernel default
 };
 
 bool parse_long(const char* text, long lo, long hi, long* out) {
@@ -87,34 +101,105 @@ int usage(const char* argv0, const char* why) {
   if (why != nullptr) std::fprintf(stderr, "turbot-canbridge: %s\n", why);
   std::fprintf(stderr,
                "usage: %s --sim HOST:PORT[:BUS] [--can IFNAME] [--node-id N]\n"
-               "          [--connect-timeout-s N] [--exit-on-disconnect]\n",
+               "          [--connect-timeout-s N] [--sim-rcvbuf BYTES] [--exit-on-disconnect]\n",
                argv0);
   return 2;
 }
 
-// Moves what src received into dst's TX queue. A frame dst refuses is kept
-// in held and offered first next time, so order is kept and nothing is lost.
-uint64_t pump(turbot::hal_linux::LinuxCan& src, turbot::hal_linux::LinuxCan& dst,
-              turbot::hal::CanFrame& held, bool& holding) {
-  uint64_t moved = 0;
-  for (;;) {
-    if (!holding) {
-      if (!src.receive(held)) break;
-      holding = true;
-    }
-    if (!dst.send(held)) break;
-    holding = false;
-    ++moved;
+// The vcan0 side: one raw CAN socket, non-blocking, no filter.
+class CanPort {
+ public:
+  ~CanPort() {
+    if (fd_ >= 0) ::close(fd_);
   }
-  return moved;
-}
+  bool open(const char* ifname, char* err, size_t err_size) {
+    fd_ = ::socket(PF_CAN, SOCK_RAW | SOCK_NONBLOCK | SOCK_CLOEXEC, CAN_RAW);
+    if (fd_ < 0) {
+      std::snprintf(err, err_size, "socket(PF_CAN): %s", std::strerror(errno));
+      return false;
+    }
+    ifreq ifr{};
+    std::snprintf(ifr.ifr_name, sizeof(ifr.ifr_name), "%s", ifname);
+    if (::ioctl(fd_, SIOCGIFINDEX, &ifr) < 0) {
+      std::snprintf(err, err_size, "%s: no such interface", ifname);
+      return false;
+    }
+    sockaddr_can addr{};
+    addr.can_family = AF_CAN;
+    addr.can_ifindex = ifr.ifr_ifindex;
+    // 8 MiB: several seconds of a full 1 Mbit/s bus while the other side waits.
+    const int rcvbuf = 8 << 20, one = 1;
+    if (::bind(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) < 0 ||
+        setsockopt(fd_, SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, sizeof(rcvbuf)) < 0 ||
+        setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof(one)) < 0) {
+      std::snprintf(err, err_size, "%s: %s", ifname, std::strerror(errno));
+      return false;
+    }
+    std::snprintf(describe_, sizeof(describe_), "socketcan %s (raw, no filter)", ifname);
+    return true;
+  }
+  // One frame if one waits. Frames the bridge does not carry are counted.
+  bool read(turbot::hal::CanFrame& f) {
+    for (;;) {
+      can_frame cf{};
+      char ctrl[CMSG_SPACE(sizeof(uint32_t))];
+      iovec iov{&cf, sizeof(cf)};
+      msghdr msg{};
+      msg.msg_iov = &iov;
+      msg.msg_iovlen = 1;
+      msg.msg_control = ctrl;
+      msg.msg_controllen = sizeof(ctrl);
+      const ssize_t n = ::recvmsg(fd_, &msg, MSG_DONTWAIT);
+      if (n < 0) {
+        if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) ++io_errors;
+        return false;
+      }
+      for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+        if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
+          std::memcpy(&kernel_drops, CMSG_DATA(c), sizeof(kernel_drops));
+        }
+      }
+      if (n != static_cast<ssize_t>(sizeof(cf)) || (cf.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG)) ||
+          cf.can_dlc > 8) {
+        ++not_carried;
+        continue;
+      }
+      f.id = cf.can_id & CAN_SFF_MASK;
+      f.dlc = cf.can_dlc;
+      std::memcpy(f.data, cf.data, 8);
+      return true;
+    }
+  }
+  // False while the interface queue is full (the frame is offered again).
+  bool write(const turbot::hal::CanFrame& f) {
+    can_frame cf{};
+    cf.can_id = f.id;
+    cf.can_dlc = f.dlc;
+    std::memcpy(cf.data, f.data, f.dlc);
+    const ssize_t n = ::write(fd_, &cf, sizeof(cf));
+    if (n == static_cast<ssize_t>(sizeof(cf))) return true;
+    if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != ENOBUFS && errno != EINTR) {
+      ++io_errors;
+    }
+    return false;
+  }
+  int fd() const { return fd_; }
+  const char* describe() const { return describe_; }
+
+  uint32_t kernel_drops = 0;  // frames the kernel dropped for this socket (total)
+  uint64_t not_carried = 0;   // extended, RTR or malformed frames seen on vcan0
+  uint64_t io_errors = 0;
+
+ private:
+  int fd_ = -1;
+  char describe_[64] = {};
+};
 
 }  // namespace
 
 int main(int argc, char** argv) {
   using turbot::hal_linux::MonotonicClock;
   using turbot::hal_linux::SimBusCan;
-  using turbot::hal_linux::SocketCan;
   Options opt;
   for (int i = 1; i < argc; ++i) {
     const char* a = argv[i];
@@ -134,6 +219,9 @@ int main(int argc, char** argv) {
     } else if (std::strcmp(a, "--node-id") == 0) {
       if (!parse_long(v, 1, 63, &n)) return usage(argv[0], "--node-id must be 1..63");
       opt.node_id = static_cast<uint8_t>(n);
+    } else if (std::strcmp(a, "--sim-rcvbuf") == 0) {
+      if (!parse_long(v, 0, 1 << 24, &n)) return usage(argv[0], "--sim-rcvbuf 0..16777216");
+      opt.sim_rcvbuf = n;
     } else if (std::strcmp(a, "--connect-timeout-s") == 0) {
       if (!parse_long(v, 1, 3600, &n)) return usage(argv[0], "--connect-timeout-s 1..3600");
       opt.connect_timeout_s = n;
@@ -151,7 +239,7 @@ int main(int argc, char** argv) {
   signal(SIGPIPE, SIG_IGN);
 
   char err[192];
-  SocketCan can(opt.node_id);
+  CanPort can;
   if (!can.open(opt.ifname, err, sizeof(err))) {
     std::fprintf(stderr, "turbot-canbridge: %s\n", err);
     return 1;
@@ -177,51 +265,75 @@ int main(int argc, char** argv) {
   turbot::hal::CanFrame to_sim_held, to_can_held;
   bool to_sim_holding = false, to_can_holding = false;
   uint64_t to_sim = 0, to_can = 0, passes = 0;
+  int sized_fd = -1;
   const char* why = "signal";
   while (!g_stop) {
     const uint64_t now = clock.now_us();
-    can.service(now);
+    if (opt.sim_rcvbuf > 0 && sim.fd() != sized_fd && sim.fd() >= 0) {
+      // Small enough that one service() can never read more than the
+      // backend's RX queue holds (~30 bytes a frame, 256 frames): the rest
+      // waits in the server under TCP flow control.
+      const int rcvbuf = static_cast<int>(opt.sim_rcvbuf);  // the kernel doubles it
+      setsockopt(sim.fd(), SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof(rcvbuf));
+      sized_fd = sim.fd();
+    }
     sim.service(now);
     if (opt.exit_on_disconnect && !sim.online()) {
       why = "sim bus server closed the connection";
       break;
     }
-    // Two rounds: frames a full TX queue refused go out after the first flush.
-    for (int round = 0; round < 2; ++round) {
-      to_sim += pump(can, sim, to_sim_held, to_sim_holding);
-      to_can += pump(sim, can, to_can_held, to_can_holding);
-      sim.flush(now);
-      can.flush(now);
+    // vcan0 -> sim bus, while the backend takes frames (a full TX queue is
+    // written out once before giving up for this pass).
+    for (;;) {
+      if (!to_sim_holding) {
+        if (!can.read(to_sim_held)) break;
+        to_sim_holding = true;
+      }
+      if (!sim.send(to_sim_held)) {
+        sim.flush(now);
+        if (!sim.send(to_sim_held)) break;
+      }
+      to_sim_holding = false;
+      ++to_sim;
     }
-    (void)can.poll_event();  // bus events are counted by the backends
-    (void)sim.poll_event();
+    sim.flush(now);
+    // sim bus -> vcan0.
+    for (;;) {
+      if (!to_can_holding) {
+        if (!sim.receive(to_can_held)) break;
+        to_can_holding = true;
+      }
+      if (!can.write(to_can_held)) break;
+      to_can_holding = false;
+      ++to_can;
+    }
+    (void)sim.poll_event();  // bus events are counted by the backend
     ++passes;
     // Sleep until a frame arrives or a destination can take what waits. The
-    // cap keeps the backends' reconnect timers and the exit check running.
+    // cap keeps the backend's reconnect timer and the exit check running.
     pollfd fds[2];
     nfds_t n = 0;
-    if (can.fd() >= 0) {
-      const bool waits = to_can_holding || can.tx_queued() > 0;
-      fds[n++] = {can.fd(), static_cast<short>(POLLIN | (waits ? POLLOUT : 0)), 0};
-    }
+    fds[n++] = {can.fd(),
+                static_cast<short>((to_sim_holding ? 0 : POLLIN) | (to_can_holding ? POLLOUT : 0)),
+                0};
     if (sim.fd() >= 0) {
       const bool waits = to_sim_holding || sim.tx_backlog();
       fds[n++] = {sim.fd(), static_cast<short>(POLLIN | (waits ? POLLOUT : 0)), 0};
     }
-    poll(fds, n, sim.online() && can.online() ? 100 : 10);
+    poll(fds, n, sim.online() ? 100 : 10);
   }
-  const auto& c = can.counters();
   const auto& s = sim.counters();
   std::printf(
       "{\"bridge_exit\": \"%s\", \"to_sim\": %llu, \"to_can\": %llu, \"passes\": %llu, "
-      "\"can_rx_overflow\": %llu, \"sim_rx_overflow\": %llu, \"can_tx_refused\": %llu, "
-      "\"sim_tx_refused\": %llu, \"can_error_frames\": %llu, \"kernel_drops\": %u, "
+      "\"sim_rx_overflow\": %llu, \"sim_tx_refused\": %llu, \"sim_error_frames\": %llu, "
+      "\"kernel_drops\": %u, \"not_carried\": %llu, \"io_errors\": %llu, "
       "\"held_at_exit\": %d}\n",
       why, static_cast<unsigned long long>(to_sim), static_cast<unsigned long long>(to_can),
-      static_cast<unsigned long long>(passes), static_cast<unsigned long long>(c.rx_overflow),
-      static_cast<unsigned long long>(s.rx_overflow), static_cast<unsigned long long>(c.tx_refused),
+      static_cast<unsigned long long>(passes), static_cast<unsigned long long>(s.rx_overflow),
       static_cast<unsigned long long>(s.tx_refused),
-      static_cast<unsigned long long>(c.error_frames), can.kernel_drops(),
+      static_cast<unsigned long long>(s.error_frames), can.kernel_drops,
+      static_cast<unsigned long long>(can.not_carried),
+      static_cast<unsigned long long>(can.io_errors),
       static_cast<int>(to_sim_holding) + static_cast<int>(to_can_holding));
   return 0;
 }
