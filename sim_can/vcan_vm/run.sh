@@ -33,6 +33,8 @@
 #   --vm | --native  force a mode [TURBOT_VCAN_MODE=auto|vm|native]
 #   --mem MIB        guest memory [TURBOT_VCAN_MEM, 512]
 #   --smp N          guest CPUs [TURBOT_VCAN_SMP, 1]
+#   --nice N         run QEMU at niceness N (negative: ahead of other work on a
+#                    loaded host; needs root) [TURBOT_VCAN_NICE, 0]
 #   --net            a virtio NIC on QEMU user networking: the guest is
 #                    10.0.2.15 and reaches the host's 127.0.0.1 as 10.0.2.2
 #                    (turbot-canbridge joins vcan0 to a sim bus server there)
@@ -54,6 +56,7 @@ mode=${TURBOT_VCAN_MODE:-auto}
 mem_mib=${TURBOT_VCAN_MEM:-512}
 smp=${TURBOT_VCAN_SMP:-1}
 net=${TURBOT_VCAN_NET:-0}
+nice_n=${TURBOT_VCAN_NICE:-0}
 verbose=0
 shares_rw=()
 shares_ro=()
@@ -78,6 +81,7 @@ while [[ $# -gt 0 ]]; do
     --smp) smp=${2:?}; shift 2 ;;
     --verbose) verbose=1; shift ;;
     --net) net=1; shift ;;
+    --nice) nice_n=${2:?}; shift 2 ;;
     --) shift; break ;;
     -h | --help) usage ;;
     *) echo "vcan_vm: unknown option $1" >&2; usage ;;
@@ -89,6 +93,7 @@ done
   vv_die 2 "--boot-timeout must be a positive integer"
 [[ $mem_mib =~ ^[0-9]+$ && $mem_mib -ge 128 ]] || vv_die 2 "--mem must be at least 128 (MiB)"
 [[ $smp =~ ^[0-9]+$ && $smp -ge 1 ]] || vv_die 2 "--smp must be a positive integer"
+[[ $nice_n =~ ^-?[0-9]+$ ]] || vv_die 2 "--nice must be an integer"
 case $mode in auto | vm | native) ;; *) vv_die 2 "TURBOT_VCAN_MODE must be auto, vm or native" ;; esac
 
 # ---------------------------------------------------------------- native mode
@@ -234,6 +239,7 @@ t_qemu=$(date +%s.%N)
 # the parent-death signal still takes QEMU down instead of leaving it spinning.
 deathsig=()
 command -v setpriv >/dev/null && deathsig=(setpriv --pdeathsig KILL --)
+[[ $nice_n != 0 ]] && deathsig=(nice -n "$nice_n" "${deathsig[@]}")
 "${deathsig[@]}" qemu-system-x86_64 "${qemu_args[@]}" </dev/null &
 qpid=$!
 # Watchdog: polls once a second instead of sleeping the whole timeout, so it

@@ -87,6 +87,12 @@ class VmUnit:
         # bus server need the other core, and a second vCPU thread starved the
         # firmware's (homing timed out at load 7 with 2, passed with 1).
         self.smp = smp or int(os.environ.get("TURBOT_VCAN_HIL_SMP", "1"))
+        # The vCPU thread runs the firmware's 1 kHz loop: on a loaded host it
+        # was descheduled for up to 0.5 s at nice 0 (homing timeouts, watchdog
+        # trips); at nice -10 the worst stall measured was 15 ms. The firmware
+        # asks for SCHED_FIFO natively for the same reason. 0 turns it off;
+        # without root, nice(1) warns and runs QEMU at 0.
+        self.nice = int(os.environ.get("TURBOT_VCAN_NICE", "-10"))
         self.timeout_s = timeout_s
         self.ready_timeout_s = ready_timeout_s
         self.share = self.workdir / "guest"
@@ -115,6 +121,8 @@ class VmUnit:
             "--net",
             "--smp",
             str(self.smp),
+            "--nice",
+            str(self.nice),
             "--timeout",
             str(self.timeout_s),
             "--share",

@@ -88,7 +88,12 @@ def test_stream_250hz_for_5s_tracks(unit):
         traj = Trajectory(t, psi).prepend_ramp(measured_configuration(sup))
         streamer = SetpointStreamer(sup, unit.stream_hz)
         streamer.run(traj.at, duration_s=traj.duration_s)
-        assert sup.status.state is NodeState.ENABLED, [f.words() for f in sup.faults]
+        # On a fault, say whose gap it was: the host's own stream, or the path.
+        gap_ms = float(np.max(np.diff(streamer.sent_t)) * 1e3)
+        assert sup.status.state is NodeState.ENABLED, (
+            [f.words() for f in sup.faults],
+            f"largest gap between the host's sends {gap_ms:.1f} ms",
+        )
         sup.node_control("STOP")  # end the stream before the watchdog sees silence
     assert streamer.stats.sent >= 0.95 * 5.0 * unit.stream_hz
     stats = compare(streamer.sent_t, streamer.sent_psi, sup.telemetry)
