@@ -10,7 +10,8 @@ backend) with candump capturing it:
     stays native, reaching vcan0 through a sim bus server on this machine
     that the bridge joins over QEMU user networking (sim_can/vcan_vm/vm_unit.py).
     A VM that cannot start, or a guest run that does not end cleanly, is an
-    error of the test, never a skip or a pass.
+    error of the test, never a skip or a pass; so is any frame the bridge
+    lost. QEMU runs at nice -10 (sim_can/vcan_vm/README.md says why).
 """
 
 from __future__ import annotations

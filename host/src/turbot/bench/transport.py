@@ -84,7 +84,9 @@ def vcan_roundtrip(n: int = 200) -> dict[str, float]:
     sup = Supervisor(bus).start()
     try:
         sup.wait_for_unit(10.0)
-        home(sup, list(range(10)), None, timeout_s=30.0, show=False)
+        homing = home(sup, list(range(10)), None, timeout_s=30.0, show=False)
+        if not all(h["ok"] for h in homing.values()):
+            raise RuntimeError(f"homing failed over vcan: {[f.words() for f in sup.faults]}")
         rtt_ms = _roundtrip_ms(sup, n)
     finally:
         sup.close()
@@ -154,5 +156,9 @@ def run(out_dir: str = "out/bench", duration_s: float | None = None) -> dict[str
     figures["loop.missed_deadlines"] = float(stats["missed_deadlines"])
     figures["loop.seconds_measured"] = float(stats["duration_s"])
     if os.environ.get("TURBOT_BENCH_VCAN", "1") != "0":
-        figures.update(vcan_roundtrip())
+        try:
+            figures.update(vcan_roundtrip())
+        except Exception as exc:  # the figure is reported missing, with the reason
+            print(f"latency.roundtrip_ms_p50_vcan not measured: {exc}", flush=True)
+            figures["latency.roundtrip_ms_p50_vcan"] = float("nan")
     return figures
