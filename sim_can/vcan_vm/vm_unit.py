@@ -17,6 +17,7 @@ with the VM's log; nothing here turns "could not run" into a pass.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -116,6 +117,13 @@ class VmUnit:
         self.share.mkdir(parents=True, exist_ok=True)
         # FIFO per node, as a SocketCAN host's queue sends (SimulatedUnit does the same).
         self.server = ServerProcess("--quiet", "--tx-order", "fifo", "--host", "127.0.0.1")
+        # The server is on this path twice (host -> guest and back), unlike on
+        # the sim bus where it is once: it gets QEMU's priority, the host's
+        # test process keeps its own (the same as in the sim variant).
+        if self.nice:
+            # not root: both run at the caller's priority
+            with contextlib.suppress(PermissionError):
+                os.setpriority(os.PRIO_PROCESS, self.server.pid, self.nice)
         cmd = [
             str(RUN),
             "--net",

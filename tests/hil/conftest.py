@@ -131,5 +131,7 @@ def pytest_terminal_summary(terminalreporter) -> None:
         b = r.bridge
         tr.write_line(
             f"{test_id}: kernel {r.kernel}, bridge {b.get('to_sim')} frames to the host, "
-            f"{b.get('to_can')} to vcan0; {firmware_loop_summary(r.fw_stats)}"
+            f"{b.get('to_can')} to vcan0, largest setpoint-group gap arriving "
+            f"{b.get('setpoint_group_gap_max_us', 0) / 1000:.1f} ms; "
+            f"{firmware_loop_summary(r.fw_stats)}"
         )

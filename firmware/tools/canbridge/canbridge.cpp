@@ -51,6 +51,7 @@
 
 #include "hal/linux/linux_clock.h"
 #include "hal/linux/sim_bus_can.h"
+#include "turbot_can.h"
 
 namespace {
 
@@ -266,6 +267,12 @@ int main(int argc, char** argv) {
   bool to_sim_holding = false, to_can_holding = false;
   uint64_t to_sim = 0, to_can = 0, passes = 0;
   int sized_fd = -1;
+  // Where a gap in the host's setpoint stream arises: the largest time
+  // between two CONFIG_SETPOINT_INS frames (the last of a group) as they
+  // reach this bridge from the host's side. The unit's watchdog judges the
+  // same gap after vcan0 and its own tick.
+  constexpr uint32_t kFunctionMask = ~0x3Fu;
+  uint64_t last_group_us = 0, group_gap_max_us = 0;
   const char* why = "signal";
   while (!g_stop) {
     const uint64_t now = clock.now_us();
@@ -302,6 +309,13 @@ int main(int argc, char** argv) {
       if (!to_can_holding) {
         if (!sim.receive(to_can_held)) break;
         to_can_holding = true;
+        if ((to_can_held.id & kFunctionMask) ==
+            (TURBOT_CAN_CONFIG_SETPOINT_INS_FRAME_ID & kFunctionMask)) {
+          if (last_group_us != 0 && now - last_group_us > group_gap_max_us) {
+            group_gap_max_us = now - last_group_us;
+          }
+          last_group_us = now;
+        }
       }
       if (!can.write(to_can_held)) break;
       to_can_holding = false;
@@ -327,13 +341,14 @@ int main(int argc, char** argv) {
       "{\"bridge_exit\": \"%s\", \"to_sim\": %llu, \"to_can\": %llu, \"passes\": %llu, "
       "\"sim_rx_overflow\": %llu, \"sim_tx_refused\": %llu, \"sim_error_frames\": %llu, "
       "\"kernel_drops\": %u, \"not_carried\": %llu, \"io_errors\": %llu, "
-      "\"held_at_exit\": %d}\n",
+      "\"held_at_exit\": %d, \"setpoint_group_gap_max_us\": %llu}\n",
       why, static_cast<unsigned long long>(to_sim), static_cast<unsigned long long>(to_can),
       static_cast<unsigned long long>(passes), static_cast<unsigned long long>(s.rx_overflow),
       static_cast<unsigned long long>(s.tx_refused),
       static_cast<unsigned long long>(s.error_frames), can.kernel_drops,
       static_cast<unsigned long long>(can.not_carried),
       static_cast<unsigned long long>(can.io_errors),
-      static_cast<int>(to_sim_holding) + static_cast<int>(to_can_holding));
+      static_cast<int>(to_sim_holding) + static_cast<int>(to_can_holding),
+      static_cast<unsigned long long>(group_gap_max_us));
   return 0;
 }
