@@ -33,6 +33,12 @@
 #   --vm | --native  force a mode [TURBOT_VCAN_MODE=auto|vm|native]
 #   --mem MIB        guest memory [TURBOT_VCAN_MEM, 512]
 #   --smp N          guest CPUs [TURBOT_VCAN_SMP, 1]
+#   --nice N         run QEMU at niceness N (negative: ahead of other work on a
+#                    loaded host; needs root) [TURBOT_VCAN_NICE, 0]
+#   --net            a virtio NIC on QEMU user networking: the guest is
+#                    10.0.2.15 and reaches the host's 127.0.0.1 as 10.0.2.2
+#                    (turbot-canbridge joins vcan0 to a sim bus server there)
+#                    [TURBOT_VCAN_NET=1]
 #   --verbose        show the guest kernel's log
 # Other knobs: TURBOT_VCAN_CACHE (cache dir, default /var/cache/turbot-vcan),
 #   TURBOT_VCAN_KERNEL (kernel image to boot instead of the cached one),
@@ -49,6 +55,8 @@ boot_timeout_s=${TURBOT_VCAN_BOOT_TIMEOUT:-120}
 mode=${TURBOT_VCAN_MODE:-auto}
 mem_mib=${TURBOT_VCAN_MEM:-512}
 smp=${TURBOT_VCAN_SMP:-1}
+net=${TURBOT_VCAN_NET:-0}
+nice_n=${TURBOT_VCAN_NICE:-0}
 verbose=0
 shares_rw=()
 shares_ro=()
@@ -72,6 +80,8 @@ while [[ $# -gt 0 ]]; do
     --mem) mem_mib=${2:?}; shift 2 ;;
     --smp) smp=${2:?}; shift 2 ;;
     --verbose) verbose=1; shift ;;
+    --net) net=1; shift ;;
+    --nice) nice_n=${2:?}; shift 2 ;;
     --) shift; break ;;
     -h | --help) usage ;;
     *) echo "vcan_vm: unknown option $1" >&2; usage ;;
@@ -83,6 +93,7 @@ done
   vv_die 2 "--boot-timeout must be a positive integer"
 [[ $mem_mib =~ ^[0-9]+$ && $mem_mib -ge 128 ]] || vv_die 2 "--mem must be at least 128 (MiB)"
 [[ $smp =~ ^[0-9]+$ && $smp -ge 1 ]] || vv_die 2 "--smp must be a positive integer"
+[[ $nice_n =~ ^-?[0-9]+$ ]] || vv_die 2 "--nice must be an integer"
 case $mode in auto | vm | native) ;; *) vv_die 2 "TURBOT_VCAN_MODE must be auto, vm or native" ;; esac
 
 # ---------------------------------------------------------------- native mode
@@ -182,7 +193,7 @@ fi
   fi
   echo 'export PYTHONDONTWRITEBYTECODE=1 TURBOT_VCAN_GUEST=1'
   # A harness started by CMD finds vcan0 here and runs natively, not nested.
-  echo 'unset TURBOT_VCAN_MODE TURBOT_VCAN_KERNEL'
+  echo 'unset TURBOT_VCAN_MODE TURBOT_VCAN_KERNEL TURBOT_VCAN_NET'
   # A pyenv shim is a chain of bash scripts: 0.1 s here, 6-7 s under TCG. Put
   # the interpreter pyenv would pick (for this cwd) ahead of the shims instead.
   if [[ :$PATH: == *"/.pyenv/shims:"* && ${TURBOT_VCAN_KEEP_PATH:-0} != 1 ]] &&
@@ -215,16 +226,20 @@ qemu_args=(
   -virtfs "local,path=$job,mount_tag=turbotjob,security_model=none"
   "${qemu_shares[@]}"
 )
+# romfile= : no PXE option ROM (the kernel is booted directly; ipxe-qemu is a
+# recommends, not installed).
+[[ $net == 1 ]] && qemu_args+=(-netdev "user,id=net0" -device "virtio-net-pci,netdev=net0,romfile=")
 # Extra QEMU arguments, split on blanks (for experiments; no quoting).
 read -r -a extra_qemu_args <<<"${TURBOT_VCAN_QEMU_ARGS:-}"
 qemu_args+=("${extra_qemu_args[@]}")
 
-vv_log "booting the VM (TCG, ${mem_mib} MiB, ${smp} CPU) for: $*"
+vv_log "booting the VM (TCG, ${mem_mib} MiB, ${smp} CPU$([[ $net == 1 ]] && echo ', user net')) for: $*"
 t_qemu=$(date +%s.%N)
 # If this script is SIGKILLed (say, by a test runner's timeout) no trap runs:
 # the parent-death signal still takes QEMU down instead of leaving it spinning.
 deathsig=()
 command -v setpriv >/dev/null && deathsig=(setpriv --pdeathsig KILL --)
+[[ $nice_n != 0 ]] && deathsig=(nice -n "$nice_n" "${deathsig[@]}")
 "${deathsig[@]}" qemu-system-x86_64 "${qemu_args[@]}" </dev/null &
 qpid=$!
 # Watchdog: polls once a second instead of sleeping the whole timeout, so it
