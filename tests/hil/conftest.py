@@ -28,6 +28,7 @@ from typing import Any
 
 import can
 import pytest
+from turbot.realtime import fifo_while
 from turbot.simulation import SimulatedUnit, firmware_binary
 from turbot.supervisor import Supervisor
 
@@ -81,6 +82,14 @@ def _vm_unit_checked(vm: VmUnit, test_id: str) -> None:
 
 @pytest.fixture(params=["sim", pytest.param("vcan", marks=[pytest.mark.vcan, pytest.mark.slow])])
 def unit(request, tmp_path) -> Iterator[UnitUnderTest]:
+    # The host streams from this process: SCHED_FIFO (below turbot-fw's 50 and
+    # the bus's 40) where permitted, like the CLI, so a loaded machine does not
+    # starve the stream that feeds the unit's 50 ms watchdog.
+    with fifo_while():
+        yield from _unit(request, tmp_path)
+
+
+def _unit(request, tmp_path) -> Iterator[UnitUnderTest]:
     if request.param == "vcan" and vcan_available():
         fw, dump, capture = _start_vcan_firmware(tmp_path)
         bus = can.Bus(interface="socketcan", channel=VCAN)

@@ -11,7 +11,9 @@ spins: every loop sleeps to an absolute deadline or blocks on the bus.
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 
 DEFAULT_PRIORITY = 20
 
@@ -25,3 +27,20 @@ def request_fifo(priority: int = DEFAULT_PRIORITY) -> bool:
     except (PermissionError, OSError):
         return False
     return True
+
+
+@contextlib.contextmanager
+def fifo_while(priority: int = DEFAULT_PRIORITY) -> Iterator[bool]:
+    """SCHED_FIFO for this thread (and the threads it starts) inside the block.
+
+    For an in-process host (tests, notebooks) that streams from its main
+    thread: the policy is restored afterwards. Yields whether it was granted.
+    """
+    before = os.sched_getscheduler(0) if hasattr(os, "sched_getscheduler") else None
+    param = os.sched_getparam(0) if before is not None else None
+    granted = request_fifo(priority)
+    try:
+        yield granted
+    finally:
+        if granted and before is not None and param is not None:
+            os.sched_setscheduler(0, before, param)
