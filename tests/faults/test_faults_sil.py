@@ -1,0 +1,78 @@
+"""Fault injection, lockstep SIL: exact, timing-free pass criteria.
+
+Bounds are derived from the actuation profile in turbot.faultlab (the
+module docstring has the derivations); nothing here is tuned to a run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from turbot import faultlab as fl
+from turbot import sil
+from turbot.profile import JOINT_COUNT, profile
+
+try:
+    sil.load_library()
+except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
+    pytest.skip(f"SIL library not built: {exc}", allow_module_level=True)
+
+# "No motion" while holding: below the joint resolution the task needs
+# (seed Eq. 4.7, Table 4.1: 1.3 um), i.e. nothing a surgeon could see.
+STILL_MM = profile()["control"]["joint_position_resolution_needed_mm"]
+
+
+def test_derived_bounds_match_the_profile() -> None:
+    # seg1: v 4.7 mm/s, a 50 mm/s^2, watchdog 50 ms, tick 1 ms:
+    # 4.7 * 0.051 + 4.7^2 / 100 = 0.2397 + 0.2209 = 0.4606 mm.
+    assert fl.watchdog_stop_bound_ms() == pytest.approx(51.0)
+    assert fl.stop_distance_bound_mm(0) == pytest.approx(4.7 * 0.051 + 4.7**2 / 100.0)
+    assert fl.stop_distance_bound_mm(9) == pytest.approx(10.0 * 0.051 + 10.0**2 / 200.0)
+
+
+def test_watchdog_stop_time_distance_and_hold() -> None:
+    w = fl.sil_watchdog_stop()
+    # Detection: strictly after the timeout, at most one tick later.
+    assert fl.watchdog_ms() < w.detect_ms <= fl.watchdog_stop_bound_ms()
+    # The fault latches when at rest; its value is the time since the last feed.
+    assert w.reports == [64]  # WATCHDOG_TIMEOUT, the only fault
+    assert w.fault_value_s == pytest.approx(w.fault_ms / 1000.0, abs=2e-3)
+    # No joint exceeds its speed limit while stopping, and each stops within
+    # the derived distance.
+    for j in range(JOINT_COUNT):
+        assert w.peak_speed_mm_s[j] <= fl.max_speed_mm_s(j) + 1e-4, j
+        assert w.distance_mm[j] <= fl.stop_distance_bound_mm(j), (j, w.distance_mm[j])
+    # The joints that were moving did move (the case is not vacuous).
+    assert all(w.distance_mm[j] > 0.05 for j in fl.MOVING_JOINTS)
+    # Then it holds (drives on, PID holding), below the needed resolution (the PID settles the last um).
+    assert w.drives_powered
+    assert np.max(w.hold_drift_mm) <= STILL_MM
+
+
+def test_bad_command_frames_refused_counted_not_applied() -> None:
+    cases = fl.sil_refusals()
+    assert len(cases) == 10
+    for c in cases:
+        assert c.answered == c.expected, c
+        # Each refusal is counted in the unit's RxStats under its code.
+        for code in c.expected:
+            key = code.lower()
+            assert c.counted.get(key, 0) >= 1, c
+        # None applied: the setpoints of all ten joints did not change at all,
+        # and the stream goes on.
+        assert c.setpoint_change_mm == 0.0, c
+        assert c.state == "ENABLED", c
+
+
+def test_estop_while_streaming_disables_within_one_tick_and_discards() -> None:
+    e = fl.sil_estop()
+    assert e.latency_ticks == 1  # the tick the frame arrives in
+    assert e.state_after == "ESTOP"
+    # Groups streamed during the e-stop: all refused ESTOP_ACTIVE.
+    assert e.refused_while_estop and set(e.refused_while_estop) == {18}
+    # The group whose segments were queued before the e-stop cannot complete
+    # after release: its INS is refused INCOMPLETE_GROUP.
+    assert e.pending_ins_result == 13
+    # ESTOP_RELEASE + CLEAR_FAULTS + START: no motion until a fresh stream.
+    assert np.max(e.moved_after_release_mm) <= STILL_MM
+    assert e.fresh_stream_applied
