@@ -96,6 +96,14 @@ void Unit::poll_bus_events() {
         if (bus_errors_since_diag_ < 255) ++bus_errors_since_diag_;
         break;
       case hal::CanEvent::kBusRecovered:
+        // FAULT_REPORTs go out once, on change; those sent while bus-off were
+        // lost (BUS_OFF itself among them). Repeat every latched fault so the
+        // host learns why the unit stopped, not only that it did.
+        for (int k = 0; k < faults_.count(); ++k) {
+          const LatchedFault& lf = faults_.at(k);
+          send_fault_report(lf.code, lf.joint, true, lf.value);
+        }
+        break;
       case hal::CanEvent::kNone:
         break;
     }

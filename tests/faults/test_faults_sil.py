@@ -11,6 +11,7 @@ import pytest
 from turbot import faultlab as fl
 from turbot import sil
 from turbot.profile import JOINT_COUNT, profile
+from turbot.protocol import Codec
 
 try:
     sil.load_library()
@@ -19,6 +20,7 @@ except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
 
 # "No motion" while holding: below the joint resolution the task needs
 # (seed Eq. 4.7, Table 4.1: 1.3 um), i.e. nothing a surgeon could see.
+CODES = {v: k for k, v in Codec().choices("COMMAND_RESULT", "result").items()}
 STILL_MM = profile()["control"]["joint_position_resolution_needed_mm"]
 
 
@@ -35,7 +37,7 @@ def test_watchdog_stop_time_distance_and_hold() -> None:
     # Detection: strictly after the timeout, at most one tick later.
     assert fl.watchdog_ms() < w.detect_ms <= fl.watchdog_stop_bound_ms()
     # The fault latches when at rest; its value is the time since the last feed.
-    assert w.reports == [64]  # WATCHDOG_TIMEOUT, the only fault
+    assert w.reports == [CODES["WATCHDOG_TIMEOUT"]]  # the only fault
     assert w.fault_value_s == pytest.approx(w.fault_ms / 1000.0, abs=2e-3)
     # No joint exceeds its speed limit while stopping, and each stops within
     # the derived distance.
@@ -44,7 +46,8 @@ def test_watchdog_stop_time_distance_and_hold() -> None:
         assert w.distance_mm[j] <= fl.stop_distance_bound_mm(j), (j, w.distance_mm[j])
     # The joints that were moving did move (the case is not vacuous).
     assert all(w.distance_mm[j] > 0.05 for j in fl.MOVING_JOINTS)
-    # Then it holds (drives on, PID holding), below the needed resolution (the PID settles the last um).
+    # Then it holds (drives on, PID holding): what moves is below the needed
+    # resolution (the PID settles its last um).
     assert w.drives_powered
     assert np.max(w.hold_drift_mm) <= STILL_MM
 
@@ -69,10 +72,10 @@ def test_estop_while_streaming_disables_within_one_tick_and_discards() -> None:
     assert e.latency_ticks == 1  # the tick the frame arrives in
     assert e.state_after == "ESTOP"
     # Groups streamed during the e-stop: all refused ESTOP_ACTIVE.
-    assert e.refused_while_estop and set(e.refused_while_estop) == {18}
+    assert e.refused_while_estop and set(e.refused_while_estop) == {CODES["ESTOP_ACTIVE"]}
     # The group whose segments were queued before the e-stop cannot complete
     # after release: its INS is refused INCOMPLETE_GROUP.
-    assert e.pending_ins_result == 13
+    assert e.pending_ins_result == CODES["INCOMPLETE_GROUP"]
     # ESTOP_RELEASE + CLEAR_FAULTS + START: no motion until a fresh stream.
     assert np.max(e.moved_after_release_mm) <= STILL_MM
     assert e.fresh_stream_applied

@@ -19,6 +19,7 @@ Bounds come from the actuation profile, never from a run:
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 
@@ -30,6 +31,7 @@ from turbot.profile import JOINT_COUNT
 HALF_PI = math.pi / 2
 STREAM_HZ = 250.0
 STREAM_PERIOD_TICKS = 4  # 250 Hz on the 1 kHz tick
+TELEMETRY_PERIOD_MS = 20.0  # JOINT_STATUS / CONFIG_STATUS rounds in the process rig
 
 
 # ----------------------------------------------------------------- bounds --
@@ -117,7 +119,7 @@ def sil_watchdog_stop(seed: int = 9) -> WatchdogStop:
     u, silent_tick = sil_streaming_unit(seed)
     start = np.array([u.measured_mm(j) for j in range(JOINT_COUNT)])
     for j in MOVING_JOINTS:
-        lo, hi = prof.joint_limits_mm(j)
+        _, hi = prof.joint_limits_mm(j)
         target = 0.8 * hi if j != 9 else start[9] + 20.0
         u.send("JOINT_SETPOINT", joint_index=j, target_mm=target, speed_limit_mm_s=0.0)
     refused = [r for r in u.results() if r["result"] != 0]
@@ -165,7 +167,9 @@ class EstopRun:
     state_after: str
     refused_while_estop: list[int]  # result codes of the groups sent during the e-stop
     pending_ins_result: int  # the INS of the group queued before the e-stop, after release
-    moved_after_release_mm: np.ndarray  # per joint, max |position - at release| until a fresh stream
+    moved_after_release_mm: (
+        np.ndarray
+    )  # per joint, max |position - at release| until a fresh stream
     fresh_stream_applied: bool
     trace_t_ms: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     trace_mm: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, JOINT_COUNT)))
@@ -201,7 +205,9 @@ def sil_estop(seed: int = 5, q_ins_mm: float = 0.5) -> EstopRun:
     k += 1
     pending = u.next_counter("CONFIG_GROUP")
     theta = HALF_PI - math.radians(20.0) * k * 0.004
-    for s, name in enumerate(("CONFIG_SETPOINT_SEG1", "CONFIG_SETPOINT_SEG2", "CONFIG_SETPOINT_SEG3")):
+    for s, name in enumerate(
+        ("CONFIG_SETPOINT_SEG1", "CONFIG_SETPOINT_SEG2", "CONFIG_SETPOINT_SEG3")
+    ):
         u.send(name, counter=pending, theta_rad=theta if s == 0 else HALF_PI, delta_rad=0.0)
     estop_tick = u.ticks
     u.estop()
@@ -210,9 +216,9 @@ def sil_estop(seed: int = 5, q_ins_mm: float = 0.5) -> EstopRun:
     for _ in range(20):
         u.step(1, chunk=1)
         sample()
-        if latency is None and not u.drives_powered and not u.plant_enabled:
-            if all(u.plant_duty(j) == 0.0 for j in range(JOINT_COUNT)):
-                latency = u.ticks - estop_tick
+        off = not u.drives_powered and not u.plant_enabled
+        if latency is None and off and all(u.plant_duty(j) == 0.0 for j in range(JOINT_COUNT)):
+            latency = u.ticks - estop_tick
     state_after = u.state
     # The host streams on for 50 ms: every group refused, none applied.
     for _ in range(12):
@@ -331,22 +337,34 @@ def sil_refusals(seed: int = 3, q_ins_mm: float = 0.5) -> list[RefusalCase]:
     good()
     nxt = (last + 1) & 0xFF
     frames = _group_frames(u, nxt, BENT_THETA, q_ins_mm)
-    case("bad CRC on a segment frame", ["BAD_CRC", "INCOMPLETE_GROUP"],
-         [frames[0], _flip_crc(frames[1]), frames[2], frames[3]])
+    case(
+        "bad CRC on a segment frame",
+        ["BAD_CRC", "INCOMPLETE_GROUP"],
+        [frames[0], _flip_crc(frames[1]), frames[2], frames[3]],
+    )
     nxt = (last + 1) & 0xFF
     frames = _group_frames(u, nxt, BENT_THETA, q_ins_mm)
-    case("bad CRC on the commit frame", ["BAD_CRC"], frames[:3] + [_flip_crc(frames[3])])
+    case("bad CRC on the commit frame", ["BAD_CRC"], [*frames[:3], _flip_crc(frames[3])])
     # The last applied group's counter again, asking for the bend.
-    case("duplicated group (same counter, new content)", ["DUPLICATE_COUNTER"],
-         _group_frames(u, last, BENT_THETA, q_ins_mm))
-    case("duplicated frames (a replay of the last group)", ["DUPLICATE_COUNTER"],
-         _group_frames(u, last, HALF_PI, q_ins_mm))
+    case(
+        "duplicated group (same counter, new content)",
+        ["DUPLICATE_COUNTER"],
+        _group_frames(u, last, BENT_THETA, q_ins_mm),
+    )
+    case(
+        "duplicated frames (a replay of the last group)",
+        ["DUPLICATE_COUNTER"],
+        _group_frames(u, last, HALF_PI, q_ins_mm),
+    )
     # Commit before its segments: incomplete; the segments left behind never
     # complete a later group (each INS checks its own counter's slots).
     nxt = (last + 1) & 0xFF
     frames = _group_frames(u, nxt, BENT_THETA, q_ins_mm)
-    case("reordered frames (INS before its segments)", ["INCOMPLETE_GROUP"],
-         [frames[3], frames[0], frames[1], frames[2]])
+    case(
+        "reordered frames (INS before its segments)",
+        ["INCOMPLETE_GROUP"],
+        [frames[3], frames[0], frames[1], frames[2]],
+    )
     # Two groups swapped on the way: the newer is applied (straight), the
     # older arrives after it and is stale.
     older = (last + 1) & 0xFF
@@ -355,16 +373,900 @@ def sil_refusals(seed: int = 3, q_ins_mm: float = 0.5) -> list[RefusalCase]:
     frames_old = _group_frames(u, older, BENT_THETA, q_ins_mm)
     frames_new = _group_frames(u, newer, HALF_PI, q_ins_mm)
     last = newer
-    case("reordered groups (an older group after a newer one)", ["STALE_COUNTER"],
-         frames_new + frames_old)
-    case("stale group (counter 5 behind)", ["STALE_COUNTER"],
-         _group_frames(u, (last - 5) & 0xFF, BENT_THETA, q_ins_mm))
+    case(
+        "reordered groups (an older group after a newer one)",
+        ["STALE_COUNTER"],
+        frames_new + frames_old,
+    )
+    case(
+        "stale group (counter 5 behind)",
+        ["STALE_COUNTER"],
+        _group_frames(u, (last - 5) & 0xFF, BENT_THETA, q_ins_mm),
+    )
     # Beyond the 15-group loss window ahead: stale as well, not a skip ahead.
-    case("counter jump beyond the loss window", ["STALE_COUNTER"],
-         _group_frames(u, (last + 40) & 0xFF, BENT_THETA, q_ins_mm))
+    case(
+        "counter jump beyond the loss window",
+        ["STALE_COUNTER"],
+        _group_frames(u, (last + 40) & 0xFF, BENT_THETA, q_ins_mm),
+    )
     # A command frame (a jog) with a bad CRC: refused, not applied.
     jid, jdata = u.encode("JOINT_SETPOINT", joint_index=0, target_mm=1.0, speed_limit_mm_s=0.0)
     case("jog with a bad CRC", ["BAD_CRC"], [_flip_crc((jid, jdata))])
     jid, jdata = u.encode("JOINT_SETPOINT", joint_index=0, target_mm=1.0, speed_limit_mm_s=0.0)
     case("jog truncated (bad length)", ["BAD_LENGTH"], [(jid, jdata[:5])])
     return cases
+
+
+# ---------------------------------------------------------- process rig --
+class ProcessRig:
+    """The real turbot-fw on the sim bus, a Supervisor, and the bus's control
+    connection (fault injection, statistics)."""
+
+    def __init__(self, seed: int = 1, heartbeat_hz: float = 10.0) -> None:
+        self.seed = seed
+        self.heartbeat_hz = heartbeat_hz
+        self.sim = None
+        self.bus = None
+        self.sup = None
+        self.ctl = None
+
+    def __enter__(self) -> ProcessRig:
+        import can
+
+        from turbot.simulation import SimulatedUnit, _sim_can
+        from turbot.supervisor import Supervisor
+
+        self.sim = SimulatedUnit(seed=self.seed).start()
+        self.bus = can.Bus(**self.sim.bus_kwargs())
+        self.sup = Supervisor(self.bus, heartbeat_hz=self.heartbeat_hz).start()
+        _sim_can()
+        from sim_can.control import Client
+
+        self.ctl = Client(self.sim.server.host, self.sim.server.port)
+        self.sup.wait_for_unit(5.0)
+        self.lighten()
+        return self
+
+    def lighten(self) -> None:
+        """Telemetry at 50 Hz instead of 100 Hz (a parameter of the unit).
+
+        The host decodes every status frame in Python; on this 2-core machine
+        shared by four engineers that decoding is what starves the streamer
+        past the 50 ms watchdog. The cases are about the command path, which is
+        unchanged (the watchdog stays at its profile value); the telemetry's
+        age enters the bounds through telemetry_age_bound_mm.
+        """
+        from turbot.profile import param_by_name
+
+        for name in ("joint_status_period_ms", "config_status_period_ms"):
+            self.sup.param("WRITE", param_by_name(name).id, TELEMETRY_PERIOD_MS, timeout_s=2.0)
+
+    def __exit__(self, *exc: object) -> None:
+        with _suppress(Exception):
+            self.ctl.fault(drop=0.0)
+            self.ctl.babble_off()
+            self.ctl.close()
+        if self.sup is not None:
+            self.sup.close()
+        if self.bus is not None:
+            self.bus.shutdown()
+        if self.sim is not None:
+            self.sim.stop()
+
+    def home(self) -> None:
+        from turbot.cli.home_cmd import home
+        from turbot.supervisor import NodeState
+
+        result = home(self.sup, list(range(JOINT_COUNT)), None, timeout_s=20.0, show=False)
+        if not all(h["ok"] for h in result.values()):
+            raise RuntimeError(f"homing failed: {result}")
+        self.sup.wait_state([NodeState.READY], 1.0)
+
+    def positions_mm(self) -> np.ndarray:
+        return self.sup.telemetry.latest_position_mm.copy()
+
+    def restart_firmware(self, kill_signal: int = 9) -> None:
+        """Kill turbot-fw (SIGKILL: a crash, no clean shutdown) and start a new
+        one with the same command line on the same bus."""
+        import subprocess
+
+        fw = self.sim.firmware
+        args = list(fw.args)
+        fw.send_signal(kill_signal)
+        fw.communicate(timeout=5)
+        self.sim.firmware = subprocess.Popen(
+            args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+
+
+_suppress = contextlib.suppress
+
+
+def demo_trajectory(duration_s: float = 3.0, start: np.ndarray | None = None):
+    """Seg 1 bends 30 deg and back, seg 2's plane turns: joints up to ~1.5 mm/s.
+    The insertion stands 0.5 mm out of the sheath (after homing it may sit a
+    few um inside, where the unit refuses any bend: seed Fig. 5.7)."""
+    from turbot.trajectories import STRAIGHT, Trajectory
+
+    t = np.linspace(0.0, duration_s, int(duration_s * 50) + 1)
+    psi = np.tile(STRAIGHT, (len(t), 1))
+    psi[:, 6] = 0.5
+    bend = math.radians(30.0) * np.sin(np.pi * t / duration_s) ** 2
+    psi[:, 0] = HALF_PI - bend
+    psi[:, 2] = HALF_PI - 0.5 * bend
+    psi[:, 3] = 2 * np.pi * t / duration_s - math.pi
+    traj = Trajectory(t, psi)
+    return traj if start is None else traj.prepend_ramp(start)
+
+
+def joint_tracking_um(sent_t, sent_psi, tel, t_from: float, t_to: float) -> tuple[float, float]:
+    """(rms, max) over joints 0-8 of measured (JOINT_STATUS) minus commanded
+    (the host's joint map of the streamed configuration, held between groups),
+    at the host time each status arrived, um. Includes the stream and
+    interpolation lag, the same in every run."""
+    from turbot.kinematics.joint_map import joint_positions
+
+    st = np.asarray(sent_t)
+    sq = np.array([joint_positions(p) for p in sent_psi])
+    errs = []
+    for j in range(9):
+        t, pos = tel.joint_series(j)
+        keep = (t >= t_from) & (t <= t_to)
+        for ti, pi in zip(t[keep], pos[keep], strict=True):
+            k = int(np.searchsorted(st, ti, side="right")) - 1
+            if k >= 0:
+                errs.append((pi - sq[k, j]) * 1e3)
+    e = np.asarray(errs)
+    return float(np.sqrt(np.mean(e**2))), float(np.max(np.abs(e)))
+
+
+@dataclass
+class LossRun:
+    drop: float
+    rms_um: float
+    max_um: float
+    state: str
+    faults: list[str]
+    sent: int
+    incomplete_refusals: int
+    peak_joint_speed_mm_s: float
+    host_gap_ms_max: float  # the longest pause between two groups the host sent
+    missed_deadlines: int  # the host streamer's
+    load: LoadEvidence
+
+    @property
+    def fault_free(self) -> bool:
+        return self.state == "ENABLED" and not self.faults
+
+
+@dataclass
+class LoadEvidence:
+    """What the three processes say about their own timing during a run: on a
+    loaded machine (2 cores, four engineers) any of them can stall for longer
+    than the watchdog, and then the unit's stop is right, not a defect."""
+
+    host_gap_ms_max: float = 0.0  # the host streamer's longest pause between groups
+    unit_jitter_us_max: float = 0.0  # UNIT_DIAG.jitter_us_max, max over the run
+    unit_missed_deadlines: int = 0  # UNIT_DIAG.missed_deadlines, summed
+    bus_lateness_us_max: float = 0.0  # the sim bus server's delivery wake-up lateness
+
+    def stalled_ms(self) -> float:
+        """The longest stall any process reports, ms."""
+        return max(
+            self.host_gap_ms_max, self.unit_jitter_us_max / 1e3, self.bus_lateness_us_max / 1e3
+        )
+
+    def disturbed(self, budget_ms: float) -> bool:
+        """True when some process stalled for more than budget_ms."""
+        return self.stalled_ms() > budget_ms
+
+    def words(self) -> str:
+        return (
+            f"host gap max {self.host_gap_ms_max:.1f} ms, unit jitter max "
+            f"{self.unit_jitter_us_max / 1e3:.1f} ms ({self.unit_missed_deadlines} missed ticks), "
+            f"bus server lateness max {self.bus_lateness_us_max / 1e3:.1f} ms"
+        )
+
+
+class DiagWatch:
+    """Keeps the worst UNIT_DIAG seen while polled (the supervisor keeps the latest)."""
+
+    def __init__(self, sup, evidence: LoadEvidence) -> None:
+        self.sup = sup
+        self.ev = evidence
+        self._last: object = sup.status.diag
+
+    def poll(self) -> None:
+        d = self.sup.status.diag
+        if d is self._last or not d:
+            return
+        self._last = d
+        self.ev.unit_jitter_us_max = max(self.ev.unit_jitter_us_max, d.get("jitter_us_max", 0.0))
+        self.ev.unit_missed_deadlines += int(d.get("missed_deadlines", 0))
+
+
+def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> LossRun:
+    """Stream the demo trajectory at 250 Hz with a random frame loss on the
+    whole bus (host and unit frames alike) during the trajectory proper."""
+    import time
+
+    from turbot.cli.motion import measured_configuration
+    from turbot.kinematics.joint_map import joint_positions
+    from turbot.supervisor import NodeState, SetpointStreamer
+
+    sup = rig.sup
+    sup.node_control("START")
+    sup.wait_state([NodeState.ENABLED], 1.0)
+    start = measured_configuration(sup)
+    traj = demo_trajectory(duration_s, start)
+    ramp_s = traj.duration_s - duration_s
+    streamer = SetpointStreamer(sup, STREAM_HZ)
+    faults_before = len(sup.faults)
+    refusals_before = len(sup.refusals)
+    t0 = time.monotonic()
+    window: list[float] = []
+
+    def source(t: float):
+        if not window and t >= ramp_s:
+            rig.ctl.fault(drop=drop)
+            window.append(time.monotonic())
+        if window and len(window) == 1 and t >= traj.duration_s:
+            rig.ctl.fault(drop=0.0)
+            window.append(time.monotonic())
+        return traj.at(min(t, traj.duration_s)) if t <= traj.duration_s + 0.2 else None
+
+    evidence = LoadEvidence()
+    watch = DiagWatch(sup, evidence)
+    rig.ctl.reset_stats()
+
+    def should_stop() -> bool:
+        watch.poll()
+        return sup.status.state != NodeState.ENABLED
+
+    streamer.run(source, should_stop=should_stop)
+    rig.ctl.fault(drop=0.0)
+    late = rig.ctl.stats()["lateness_us"]["max"]
+    evidence.bus_lateness_us_max = float(late or 0.0)
+    state = sup.state_name()
+    if sup.status.state == NodeState.ENABLED:
+        sup.node_control("STOP")
+    t_from = window[0] + 0.2 if window else t0
+    t_to = window[1] if len(window) > 1 else time.monotonic()
+    rms, mx = joint_tracking_um(streamer.sent_t, streamer.sent_psi, sup.telemetry, t_from, t_to)
+    q = np.array([joint_positions(p) for p in streamer.sent_psi])
+    speed = np.max(np.abs(np.diff(q[:, :9], axis=0))) * STREAM_HZ if len(q) > 1 else 0.0
+    incomplete = sum(
+        1
+        for r in sup.refusals[refusals_before:]
+        if sup.codec.choices("COMMAND_RESULT", "result").get(int(r["result"])) == "INCOMPLETE_GROUP"
+    )
+    gap = float(np.max(np.diff(streamer.sent_t)) * 1e3) if len(streamer.sent_t) > 1 else math.nan
+    evidence.host_gap_ms_max = gap
+    return LossRun(
+        drop,
+        rms,
+        mx,
+        state,
+        [f.words() for f in sup.faults[faults_before:] if f.active],
+        streamer.stats.sent,
+        incomplete,
+        float(speed),
+        gap,
+        streamer.stats.missed_deadlines,
+        evidence,
+    )
+
+
+def observer_class():
+    """A Supervisor that also records the configuration groups any host sends
+    (it hears them on the bus like any node): (host time, counter, psi)."""
+    from turbot.supervisor import Supervisor
+
+    class Observer(Supervisor):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            self.groups: list[tuple[float, int, np.ndarray]] = []
+            self._seg: dict[int, tuple[float, float]] = {}
+            self._names = {
+                self.codec.message(n).frame_id: n for n in (*SEGMENTS, "CONFIG_SETPOINT_INS")
+            }
+
+        def handle(self, frame_id: int, data: bytes, now: float) -> None:
+            name = self._names.get(frame_id)
+            if name is None:
+                return super().handle(frame_id, data, now)
+            s = self.codec.decode(frame_id, data, check_e2e=False).signals
+            if name == "CONFIG_SETPOINT_INS":
+                if len(self._seg) == 3:
+                    psi = [v for k in range(3) for v in self._seg[k]] + [float(s["q_ins_mm"])]
+                    self.groups.append((now, int(s["counter"]), np.array(psi)))
+                self._seg = {}
+            else:
+                self._seg[SEGMENTS.index(name)] = (float(s["theta_rad"]), float(s["delta_rad"]))
+            return None
+
+    return Observer
+
+
+class ObservedRig(ProcessRig):
+    """A ProcessRig whose supervisor is a passive Observer (no host heartbeat:
+    a second session id on the bus would itself be a host restart to the
+    unit); commanding hosts are `turbot` CLI subprocesses."""
+
+    def __enter__(self) -> ObservedRig:
+        import can
+
+        from turbot.simulation import SimulatedUnit, _sim_can
+
+        self.sim = SimulatedUnit(seed=self.seed).start()
+        self.bus = can.Bus(**self.sim.bus_kwargs())
+        self.sup = observer_class()(self.bus, heartbeat_hz=0.0).start()
+        _sim_can()
+        from sim_can.control import Client
+
+        self.ctl = Client(self.sim.server.host, self.sim.server.port)
+        self.sup.wait_for_unit(5.0)
+        self.lighten()
+        return self
+
+    def cli_env(self) -> dict[str, str]:
+        import json
+        import os
+
+        k = self.sim.bus_kwargs()
+        return dict(
+            os.environ,
+            CAN_INTERFACE=k["interface"],
+            CAN_CHANNEL=k["channel"],
+            CAN_CONFIG=json.dumps({"host": k["host"], "port": k["port"]}),
+        )
+
+    def turbot(self, *args: str, timeout: float = 60.0):
+        import subprocess
+        import sys
+
+        return subprocess.run(
+            [sys.executable, "-m", "turbot.cli", *args],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            env=self.cli_env(),
+        )
+
+    def turbot_popen(self, *args: str):
+        import subprocess
+        import sys
+
+        return subprocess.Popen(
+            [sys.executable, "-m", "turbot.cli", *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=self.cli_env(),
+        )
+
+
+def code_of(name: str) -> int:
+    from turbot.protocol import Codec
+
+    return {v: k for k, v in Codec().choices("COMMAND_RESULT", "result").items()}[name]
+
+
+def _stream_in_background(rig: ProcessRig, duration_s: float = 3.0):
+    """START, then stream the demo trajectory from the measured configuration
+    in a thread; returns (streamer, thread, stop event, seconds from now to
+    the trajectory's fastest instant)."""
+    import threading
+    import time
+
+    from turbot.cli.motion import measured_configuration
+    from turbot.supervisor import NodeState, SetpointStreamer
+
+    sup = rig.sup
+    if sup.status.state == NodeState.READY:
+        sup.node_control("START")
+    sup.wait_state([NodeState.ENABLED], 1.0)
+    traj = demo_trajectory(duration_s, measured_configuration(sup))
+    # sin^2 bend: fastest at a quarter of the trajectory proper.
+    fastest_at = time.monotonic() + traj.duration_s - duration_s + duration_s / 4
+    streamer = SetpointStreamer(sup, STREAM_HZ)
+    stop = threading.Event()
+    th = threading.Thread(
+        target=streamer.run,
+        kwargs={"source": traj.at, "duration_s": traj.duration_s, "should_stop": stop.is_set},
+        daemon=True,
+    )
+    th.start()
+    return streamer, th, stop, fastest_at
+
+
+class Disturbed(RuntimeError):  # noqa: N818 - reads as a sentence
+    """The run was spoiled before its fault was injected (on this loaded
+    machine a process stall beyond the 50 ms watchdog stops the unit, rightly):
+    the case is inconclusive, not passed; run it again."""
+
+
+def ensure_streaming(rig: ProcessRig, faults_before: int, what: str) -> None:
+    """Raise Disturbed unless the unit is still ENABLED with no new fault."""
+    import os
+
+    sup = rig.sup
+    new = [f.words() for f in sup.faults[faults_before:] if f.active]
+    if sup.status.state is None or sup.status.state.name != "ENABLED" or new:
+        raise Disturbed(
+            f"the unit stopped before the {what}: {'; '.join(new) or sup.state_name()} "
+            f"(1-min load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)"
+        )
+
+
+def recover(rig: ProcessRig) -> None:
+    """Back to READY after a case (CLEAR_FAULTS; e-stop released first)."""
+    from turbot.supervisor import NodeState
+
+    sup = rig.sup
+    with contextlib.suppress(Exception):
+        rig.ctl.fault(drop=0.0)
+        rig.ctl.babble_off()
+    if sup.status.state == NodeState.ESTOP:
+        sup.node_control("ESTOP_RELEASE")
+        sup.wait_state([NodeState.FAULT], 1.0)
+    if sup.status.state == NodeState.ENABLED:
+        sup.node_control("STOP")
+    if sup.status.state == NodeState.FAULT:
+        sup.node_control("CLEAR_FAULTS")
+    sup.wait_state([NodeState.READY], 2.0)
+
+
+def with_retries(rig: ProcessRig, case, attempts: int = 3):
+    """Run case(rig) until it is not Disturbed; returns (result, notes).
+    After `attempts` disturbed runs the last Disturbed is raised."""
+    notes: list[str] = []
+    for k in range(attempts):
+        try:
+            return case(rig), notes
+        except Disturbed as exc:
+            notes.append(str(exc))
+            recover(rig)
+            if k == attempts - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+def _sleep_until(t: float) -> None:
+    import time
+
+    time.sleep(max(0.0, t - time.monotonic()))
+
+
+def _latest_before(tel, t_cut: float) -> np.ndarray:
+    """Each joint's last position received before t_cut."""
+    out = np.full(JOINT_COUNT, np.nan)
+    for j in range(JOINT_COUNT):
+        t, p = tel.joint_series(j)
+        k = int(np.searchsorted(t, t_cut)) - 1
+        if k >= 0:
+            out[j] = p[k]
+    return out
+
+
+def telemetry_age_bound_mm(joint: int) -> float:
+    """How far a joint may have moved since its last JOINT_STATUS before an
+    instant: one status round (the rig's joint_status_period_ms) at its speed limit."""
+    return max_speed_mm_s(joint) * TELEMETRY_PERIOD_MS * 1e-3
+
+
+@dataclass
+class TotalLoss:
+    first_fault: str  # UNIT_HEARTBEAT.fault_code after delivery came back
+    state: str
+    excursion_mm: np.ndarray  # |rest - last position heard before the cut|, per joint
+    bound_mm: np.ndarray  # stop distance bound + telemetry age, per joint
+    trace_t_s: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    trace_mm: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, JOINT_COUNT)))
+    cut_t_s: float = 0.0
+
+
+def total_loss(rig: ProcessRig, cut_s: float = 0.6) -> TotalLoss:
+    """100 % frame loss on the whole bus while streaming (host and unit frames
+    alike) for cut_s, the host streaming on throughout; then delivery again."""
+    import time
+
+    sup = rig.sup
+    faults_before = len(sup.faults)
+    _, th, stop, fastest_at = _stream_in_background(rig)
+    _sleep_until(fastest_at)
+    try:
+        ensure_streaming(rig, faults_before, "total loss")
+    except Disturbed:
+        stop.set()
+        th.join()
+        raise
+    rig.ctl.fault(drop=1.0)
+    t_cut = time.monotonic()
+    time.sleep(cut_s)
+    rig.ctl.fault(drop=0.0)
+    t_back = time.monotonic()
+    sup.wait_for(lambda: sup.status.last_heartbeat > t_back + 0.05, 1.0)
+    time.sleep(0.2)  # a few rounds of JOINT_STATUS at rest
+    stop.set()
+    th.join()
+    before = _latest_before(sup.telemetry, t_cut)
+    rest = sup.telemetry.latest_position_mm.copy()
+    bound = np.array(
+        [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
+    )
+    t0 = t_cut - 0.5
+    ts, rows = _trace(sup.telemetry, t0)
+    return TotalLoss(
+        first_fault=sup.codec.choices("COMMAND_RESULT", "result").get(sup.status.fault_code, "?"),
+        state=sup.state_name(),
+        excursion_mm=np.abs(rest - before),
+        bound_mm=bound,
+        trace_t_s=ts,
+        trace_mm=rows,
+        cut_t_s=t_cut - t0,
+    )
+
+
+def _trace(tel, t0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint positions on a common time base (joint 0's samples), from t0."""
+    t_ref, _ = tel.joint_series(0)
+    t_ref = t_ref[t_ref >= t0]
+    rows = np.full((len(t_ref), JOINT_COUNT), np.nan)
+    for j in range(JOINT_COUNT):
+        t, p = tel.joint_series(j)
+        if len(t):
+            rows[:, j] = np.interp(t_ref, t, p)
+    return t_ref - t0, rows
+
+
+@dataclass
+class SilentCut:
+    """All frames lost for a window shorter than the watchdog, the host silent
+    from the cut on: from the unit's side, the stream is lost at the cut."""
+
+    fault_wall_ms: float  # cut -> WATCHDOG_TIMEOUT FAULT_REPORT heard by the host
+    unit_value_ms: float  # the unit's own figure: last feed -> at rest, latched
+    report_ms: float  # the rest: the last group's delivery and the report's way back
+
+
+def silent_cut(rig: ProcessRig, window_ms: float = 30.0) -> SilentCut:
+    import time
+
+    sup = rig.sup
+    faults_before = len(sup.faults)
+    _, th, stop, fastest_at = _stream_in_background(rig)
+    _sleep_until(fastest_at)
+    try:
+        ensure_streaming(rig, faults_before, "cut")
+    except Disturbed:
+        stop.set()
+        th.join()
+        raise
+    rig.ctl.fault(drop=1.0)
+    stop.set()
+    t_cut = time.monotonic()
+    th.join()
+    time.sleep(max(0.0, window_ms * 1e-3 - (time.monotonic() - t_cut)))
+    rig.ctl.fault(drop=0.0)
+    code = code_of("WATCHDOG_TIMEOUT")
+
+    def seen() -> bool:
+        return any(f.code == code and f.active for f in sup.faults[faults_before:])
+
+    sup.wait_for(seen, 2.0)
+    f = next((f for f in sup.faults[faults_before:] if f.code == code and f.active), None)
+    if f is None:
+        return SilentCut(math.nan, math.nan, math.nan)
+    wall = (f.time - t_cut) * 1e3
+    return SilentCut(wall, f.value * 1e3, wall - f.value * 1e3)
+
+
+@dataclass
+class BusOffRun:
+    fault_codes: list[str]  # active FAULT_REPORTs heard after the recovery
+    first_fault: str  # UNIT_HEARTBEAT.fault_code after the recovery
+    state_after: str  # heard after the recovery, before CLEAR_FAULTS
+    cleared_state: str  # after CLEAR_FAULTS: the unit works again without a restart
+    recovery_ms: float  # bus back (recover command) -> first frame of the unit heard
+    uptime_continuous: bool  # no restart: uptime kept growing across the bus-off
+    excursion_mm: np.ndarray
+    bound_mm: np.ndarray
+
+
+def bus_off(rig: ProcessRig, off_ms: float = 300.0) -> BusOffRun:
+    """Bus-off of the unit while streaming; `recover` after off_ms."""
+    import time
+
+    sup = rig.sup
+    faults_before = len(sup.faults)
+    _, th, stop, fastest_at = _stream_in_background(rig)
+    _sleep_until(fastest_at)
+    try:
+        ensure_streaming(rig, faults_before, "bus-off")
+    except Disturbed:
+        stop.set()
+        th.join()
+        raise
+    node = f"turbot-fw-{rig.sim.node_id}"
+    uptime_before = sup.status.uptime_s
+    rig.ctl.bus_off(node, 0)
+    t_off = time.monotonic()
+    time.sleep(off_ms * 1e-3)
+    stop.set()
+    th.join()
+    rig.ctl.recover(node)
+    t_rec = time.monotonic()
+    # The first unit frame after the recovery, by polling the frame counts
+    # (1 kHz of telemetry: ~1 ms resolution).
+    heard_at = math.nan
+    base = sum(sup.frames_by_id.get(i, 0) for i in _unit_ids(sup))
+    while time.monotonic() - t_rec < 2.0:
+        if sum(sup.frames_by_id.get(i, 0) for i in _unit_ids(sup)) > base:
+            heard_at = time.monotonic()
+            break
+        time.sleep(0.0005)
+    sup.wait_for(lambda: sup.status.last_heartbeat > t_rec + 0.05, 1.0)
+    time.sleep(0.2)
+    state_after = sup.state_name()
+    before = _latest_before(sup.telemetry, t_off)
+    rest = sup.telemetry.latest_position_mm.copy()
+    codes = sup.codec.choices("COMMAND_RESULT", "result")
+    fault_codes = [codes.get(f.code, str(f.code)) for f in sup.faults[faults_before:] if f.active]
+    uptime_ok = sup.status.uptime_s > uptime_before and not sup.status.restarts
+    first_fault = codes.get(sup.status.fault_code, "?")
+    cleared = "?"
+    with contextlib.suppress(Exception):
+        sup.node_control("CLEAR_FAULTS")
+        t_clear = time.monotonic()
+        sup.wait_for(lambda: sup.status.last_heartbeat > t_clear, 1.0)
+        cleared = sup.state_name()
+    bound = np.array(
+        [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
+    )
+    return BusOffRun(
+        fault_codes,
+        first_fault,
+        state_after,
+        cleared,
+        (heard_at - t_rec) * 1e3,
+        uptime_ok,
+        np.abs(rest - before),
+        bound,
+    )
+
+
+def _unit_ids(sup) -> list[int]:
+    names = ("UNIT_HEARTBEAT", "JOINT_STATUS", "CONFIG_STATUS", "UNIT_DIAG", "FAULT_REPORT")
+    return [sup.codec.message(n).frame_id for n in names]
+
+
+def _max_motion_since(tel, t0: float) -> np.ndarray:
+    """Per joint, the largest |position - first position at or after t0|."""
+    out = np.zeros(JOINT_COUNT)
+    for j in range(JOINT_COUNT):
+        t, p = tel.joint_series(j)
+        p = p[t >= t0]
+        if len(p):
+            out[j] = float(np.max(np.abs(p - p[0])))
+    return out
+
+
+@dataclass
+class EstopProcess:
+    report_wall_ms: float  # ESTOP sent -> the unit's FAULT_REPORT(ESTOP) heard
+    state: str
+    refused_while_estop: int  # groups the host streamed on, refused ESTOP_ACTIVE
+    moved_during_estop_mm: np.ndarray  # from 50 ms after the report to the release
+    state_after_clear: str
+    moved_after_release_mm: np.ndarray  # ESTOP_RELEASE + CLEAR_FAULTS, 0.5 s, no stream
+    fresh_stream_ok: bool
+
+
+def process_estop(rig: ProcessRig) -> EstopProcess:
+    import time
+
+    from turbot.supervisor import NodeState, SetpointStreamer
+
+    sup = rig.sup
+    faults_before = len(sup.faults)
+    refusals_before = len(sup.refusals)
+    _, th, stop, fastest_at = _stream_in_background(rig)
+    _sleep_until(fastest_at)
+    try:
+        ensure_streaming(rig, faults_before, "e-stop")
+    except Disturbed:
+        stop.set()
+        th.join()
+        raise
+    code = code_of("ESTOP")
+    t_sent = time.monotonic()
+    sup.estop()
+    sup.wait_for(lambda: any(f.code == code for f in sup.faults[faults_before:]), 1.0)
+    report = next((f for f in sup.faults[faults_before:] if f.code == code), None)
+    wall = (report.time - t_sent) * 1e3 if report else math.nan
+    time.sleep(0.05)
+    t_frozen = time.monotonic()
+    time.sleep(0.3)  # the host streams on, e-stop or not
+    stop.set()
+    th.join()
+    moved_estop = _max_motion_since(sup.telemetry, t_frozen)
+    refused = sum(
+        1 for r in sup.refusals[refusals_before:] if int(r["result"]) == code_of("ESTOP_ACTIVE")
+    )
+    state = sup.state_name()
+    sup.node_control("ESTOP_RELEASE")
+    sup.wait_state([NodeState.FAULT], 1.0)
+    sup.node_control("CLEAR_FAULTS")
+    t_rel = time.monotonic()
+    sup.wait_state([NodeState.READY], 1.0)
+    time.sleep(0.5)
+    moved_rel = _max_motion_since(sup.telemetry, t_rel)
+    after = sup.state_name()
+    # A fresh stream from the measured configuration is accepted.
+    from turbot.cli.motion import measured_configuration
+
+    sup.node_control("START")
+    sup.wait_state([NodeState.ENABLED], 1.0)
+    here = measured_configuration(sup)
+    r_before = len(sup.refusals)
+    SetpointStreamer(sup, STREAM_HZ).run(lambda t: here, duration_s=0.3)
+    ok = sup.status.state == NodeState.ENABLED and len(sup.refusals) == r_before
+    sup.node_control("STOP")
+    return EstopProcess(wall, state, refused, moved_estop, after, moved_rel, ok)
+
+
+@dataclass
+class HostKill:
+    state: str
+    fault_codes: list[str]
+    excursion_mm: np.ndarray
+    bound_mm: np.ndarray
+    clear_rc: int
+    first_step_mm: np.ndarray  # |joints of the new host's first group - measured joints|
+    max_group_step_mm: np.ndarray  # largest change between the new host's consecutive groups
+    step_bound_mm: np.ndarray
+    new_groups: int
+    move_stderr: str
+
+
+def host_killed(rig: ObservedRig, groups_before_kill: int = 500) -> HostKill:
+    """SIGKILL a `turbot move` mid-motion; a new `turbot` host clears the fault
+    and streams again."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from turbot.kinematics.joint_map import joint_positions
+    from turbot.trajectories import save_csv
+
+    sup = rig.sup
+    faults_before = len(sup.faults)
+    n0 = len(sup.groups)
+    # The demo trajectory (insertion 0.5 mm out of the sheath), long enough
+    # to be killed in the middle of it.
+    path = Path(tempfile.mkdtemp(prefix="turbot-faults-")) / "demo.csv"
+    save_csv(demo_trajectory(8.0), path)
+    p = rig.turbot_popen("move", str(path))
+    deadline = time.monotonic() + 30.0
+    while len(sup.groups) - n0 < groups_before_kill and time.monotonic() < deadline:
+        if p.poll() is not None:
+            break
+        time.sleep(0.01)
+    if p.poll() is not None:
+        _, err = p.communicate()
+        raise Disturbed(f"turbot move ended before the kill: {err.strip()}")
+    p.kill()
+    t_kill = time.monotonic()
+    p.communicate()
+    before = _latest_before(sup.telemetry, t_kill)
+    time.sleep(1.0)  # beyond the heartbeat timeout: the unit has decided
+    rest = sup.telemetry.latest_position_mm.copy()
+    codes = sup.codec.choices("COMMAND_RESULT", "result")
+    fault_codes = [codes.get(f.code, str(f.code)) for f in sup.faults[faults_before:] if f.active]
+    state = sup.state_name()
+    clear = rig.turbot("clear-faults")
+    n1 = len(sup.groups)
+    p2 = rig.turbot_popen("move", str(path))
+    deadline = time.monotonic() + 30.0
+    while len(sup.groups) - n1 < 100 and time.monotonic() < deadline and p2.poll() is None:
+        time.sleep(0.01)
+    p2.kill()
+    _, err2 = p2.communicate()
+    new = sup.groups[n1:]
+    bound = np.array(
+        [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
+    )
+    step_bound = np.array([stream_step_bound_mm(j) for j in range(JOINT_COUNT)])
+    if not new:
+        nan = np.full(JOINT_COUNT, np.nan)
+        return HostKill(
+            state,
+            fault_codes,
+            np.abs(rest - before),
+            bound,
+            clear.returncode,
+            nan,
+            nan,
+            step_bound,
+            0,
+            err2,
+        )
+    q = np.array([joint_positions(g[2]) for g in new])
+    measured = _latest_before(sup.telemetry, new[0][0])
+    return HostKill(
+        state,
+        fault_codes,
+        np.abs(rest - before),
+        bound,
+        clear.returncode,
+        np.abs(q[0] - measured),
+        np.max(np.abs(np.diff(q, axis=0)), axis=0) if len(q) > 1 else np.zeros(JOINT_COUNT),
+        step_bound,
+        len(new),
+        err2,
+    )
+
+
+@dataclass
+class FirmwareRestart:
+    notice_ms: float  # kill -> the host sees the uptime go back
+    stream_error: str  # what the streaming host raised
+    state: str
+    homed_mask: int
+    start_refusal: str  # START after the restart
+    enable_error: str  # the CLI's motion helper after the restart
+
+
+def firmware_restart(rig: ProcessRig) -> FirmwareRestart:
+    import threading
+    import time
+
+    from turbot.cli.motion import enabled, measured_configuration, stream
+    from turbot.exitcodes import UserError
+    from turbot.supervisor import NodeState, Refused
+
+    sup = rig.sup
+    faults_before = len(sup.faults)
+    restarts_before = len(sup.status.restarts)
+    if sup.status.state == NodeState.READY:
+        sup.node_control("START")
+    sup.wait_state([NodeState.ENABLED], 1.0)
+    traj = demo_trajectory(3.0, measured_configuration(sup))
+    error: list[str] = []
+
+    def run() -> None:
+        try:
+            stream(sup, traj, STREAM_HZ)
+            error.append("")
+        except UserError as exc:
+            error.append(str(exc))
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    time.sleep(traj.duration_s - 3.0 + 0.75)
+    ensure_streaming(rig, faults_before, "firmware restart")
+    t_kill = time.monotonic()
+    rig.restart_firmware()
+    th.join(timeout=10.0)
+    sup.wait_for(lambda: len(sup.status.restarts) > restarts_before, 2.0)
+    notice = (sup.status.restarts[-1] - t_kill) * 1e3 if sup.status.restarts else math.nan
+    refusal = ""
+    try:
+        sup.node_control("START")
+    except Refused as exc:
+        refusal = exc.name
+    enable_error = ""
+    try:
+        with enabled(sup):
+            pass
+    except UserError as exc:
+        enable_error = str(exc)
+    return FirmwareRestart(
+        notice,
+        error[0] if error else "(stream still running)",
+        sup.state_name(),
+        sup.status.homed_mask,
+        refusal,
+        enable_error,
+    )

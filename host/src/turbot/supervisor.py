@@ -24,12 +24,16 @@ from typing import Any
 import can
 import numpy as np
 
+from turbot.budget import BITRATE_BPS
 from turbot.errors import describe, error_name
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import JOINT_COUNT
 from turbot.protocol import Codec, ProtocolError, function_of, node_of
 
 HEARTBEAT_FUNCTION = 16  # UNIT_HEARTBEAT, from the DBC's identifier layout
+# A standard data frame without stuffing: SOF, id, RTR, IDE, r0, DLC (19), CRC
+# and delimiter (16), ACK (2), EOF (7), intermission (3), plus 8 per data byte.
+MIN_FRAME_BITS = 47
 
 
 class NoUnit(UserError):  # noqa: N818 - reads as a sentence: raise NoUnit(...)
@@ -73,6 +77,10 @@ class UnitStatus:
     latched_faults: int = 0
     uptime_s: float = 0.0
     last_heartbeat: float = 0.0  # host monotonic time
+    # Host times at which the unit's uptime went backwards: a firmware restart
+    # (power cycle, crash, watchdog reset); everything it knew (homing, the
+    # stream, its counters) is gone.
+    restarts: list[float] = field(default_factory=list)
     diag: dict[str, float] = field(default_factory=dict)
 
 
@@ -191,6 +199,10 @@ class Supervisor:
         self.refusals: list[dict[str, Any]] = []
         self.nodes_seen: dict[int, float] = {}
         self.rx_errors = 0
+        # Frames heard per identifier, whoever sent them: the host's own view
+        # of the bus, to name a node that floods it (see bus_census).
+        self.frames_by_id: dict[int, int] = {}
+        self.bits_heard = 0  # unstuffed lengths of the frames heard: a lower bound of the load
         self.session_id = random.randrange(1 << 16) if session_id is None else session_id
         self.host_state = 0
         self._counters: dict[str, int] = {}
@@ -375,6 +387,8 @@ class Supervisor:
 
     def handle(self, frame_id: int, data: bytes, now: float) -> None:
         """Decode one received frame into the supervisor's state."""
+        self.frames_by_id[frame_id] = self.frames_by_id.get(frame_id, 0) + 1
+        self.bits_heard += MIN_FRAME_BITS + 8 * len(data)
         if function_of(frame_id) == HEARTBEAT_FUNCTION:
             self.nodes_seen[node_of(frame_id)] = now
         if node_of(frame_id) != self.node_id:
@@ -386,6 +400,10 @@ class Supervisor:
             return
         s = d.signals
         if d.name == "UNIT_HEARTBEAT":
+            # Uptime is 10 ms LSB and grows 100 ms per heartbeat: any decrease
+            # is a restart, not jitter.
+            if self.status.last_heartbeat and float(s["uptime_s"]) < self.status.uptime_s:
+                self.status.restarts.append(now)
             self.status.state = NodeState(int(s["state"]))
             self.status.fault_code = int(s["fault_code"])
             self.status.homed_mask = int(s["homed_mask"])
@@ -421,6 +439,22 @@ class Supervisor:
                 self.refusals.append({"time": now, **s})
         with self._changed:
             self._changed.notify_all()
+
+    def bus_census(self, window_s: float = 0.5) -> tuple[int, float, float, float]:
+        """(identifier, its frames/s, its share of all frames, bus load at
+        least) of the busiest identifier over the next window_s of listening;
+        (-1, 0, 0, 0) if silent. The load counts unstuffed frame lengths at
+        1 Mbit/s, so it is a lower bound."""
+        before, bits_before = dict(self.frames_by_id), self.bits_heard
+        time.sleep(window_s)
+        after, bits = dict(self.frames_by_id), self.bits_heard - bits_before
+        delta = {i: n - before.get(i, 0) for i, n in after.items()}
+        total = sum(delta.values())
+        if total <= 0:
+            return -1, 0.0, 0.0, 0.0
+        top = max(delta, key=lambda i: delta[i])
+        load = min(bits / (window_s * BITRATE_BPS), 1.0)
+        return top, delta[top] / window_s, delta[top] / total, load
 
     def _heartbeat_loop(self) -> None:
         next_t = time.monotonic()
