@@ -79,3 +79,27 @@ def test_estop_while_streaming_disables_within_one_tick_and_discards() -> None:
     # ESTOP_RELEASE + CLEAR_FAULTS + START: no motion until a fresh stream.
     assert np.max(e.moved_after_release_mm) <= STILL_MM
     assert e.fresh_stream_applied
+
+
+def test_bus_off_stops_and_reports_again_after_recovery() -> None:
+    """Regression: FAULT_REPORT goes out once, on change, and the one for
+    BUS_OFF is raised while the controller cannot send: the unit repeats its
+    latched faults when the bus comes back, so the host learns the cause."""
+    u, _ = fl.sil_streaming_unit(seed=4)
+    u.recv("FAULT_REPORT")
+    u.inject_event("bus_off")
+    u.step(1, chunk=1)
+    assert u.state == "FAULT" and u.drives_powered  # stop and hold
+    assert (CODES["BUS_OFF"], 255) in u.faults()
+    assert u.rx_stats()["bus_off"] == 1
+    u.recv("FAULT_REPORT")  # what a bus-off controller could not deliver
+    u.step(50)
+    assert u.recv("FAULT_REPORT") == []  # no report storm while it is off
+    u.inject_event("recovered")
+    u.step(1, chunk=1)
+    again = [f.signals for f in u.recv("FAULT_REPORT")]
+    assert [(r["code"], r["active"]) for r in again] == [(CODES["BUS_OFF"], 1)]
+    # Recovery needs no restart: CLEAR_FAULTS brings it back to READY.
+    u.node_control("CLEAR_FAULTS")
+    u.step(2)
+    assert u.state == "READY"

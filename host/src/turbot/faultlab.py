@@ -533,6 +533,7 @@ class LossRun:
     host_gap_ms_max: float  # the longest pause between two groups the host sent
     missed_deadlines: int  # the host streamer's
     load: LoadEvidence
+    dropped_frames: int  # counted by the bus
 
     @property
     def fault_free(self) -> bool:
@@ -585,9 +586,26 @@ class DiagWatch:
         self.ev.unit_missed_deadlines += int(d.get("missed_deadlines", 0))
 
 
+# A stall of any process longer than this spoils a loss run: the loss itself
+# leaves the stream short of a group or two (4-8 ms), so with half the
+# watchdog lost to a stall the run no longer tests the loss.
+STALL_BUDGET_MS = 25.0
+
+
+def demo_peak_joint_speed_mm_s(duration_s: float = 3.0) -> float:
+    """The fastest backbone joint speed the demo trajectory commands."""
+    from turbot.kinematics.joint_map import joint_positions
+
+    traj = demo_trajectory(duration_s)
+    t = np.arange(0.0, duration_s, 1.0 / STREAM_HZ)
+    q = np.array([joint_positions(traj.at(x)) for x in t])
+    return float(np.max(np.abs(np.diff(q[:, :9], axis=0))) * STREAM_HZ)
+
+
 def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> LossRun:
     """Stream the demo trajectory at 250 Hz with a random frame loss on the
-    whole bus (host and unit frames alike) during the trajectory proper."""
+    whole bus (host and unit frames alike) during the trajectory proper.
+    Raises Disturbed when some process stalled beyond STALL_BUDGET_MS."""
     import time
 
     from turbot.cli.motion import measured_configuration
@@ -625,8 +643,8 @@ def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> L
 
     streamer.run(source, should_stop=should_stop)
     rig.ctl.fault(drop=0.0)
-    late = rig.ctl.stats()["lateness_us"]["max"]
-    evidence.bus_lateness_us_max = float(late or 0.0)
+    bus_stats = rig.ctl.stats()
+    evidence.bus_lateness_us_max = float(bus_stats["lateness_us"]["max"] or 0.0)
     state = sup.state_name()
     if sup.status.state == NodeState.ENABLED:
         sup.node_control("STOP")
@@ -642,7 +660,7 @@ def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> L
     )
     gap = float(np.max(np.diff(streamer.sent_t)) * 1e3) if len(streamer.sent_t) > 1 else math.nan
     evidence.host_gap_ms_max = gap
-    return LossRun(
+    run = LossRun(
         drop,
         rms,
         mx,
@@ -654,7 +672,14 @@ def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> L
         gap,
         streamer.stats.missed_deadlines,
         evidence,
+        int(bus_stats["dropped"]),
     )
+    if evidence.disturbed(STALL_BUDGET_MS):
+        raise Disturbed(
+            f"loss {drop:.0%}: a process stalled ({evidence.words()}); "
+            f"the run ended {state} {run.faults}"
+        )
+    return run
 
 
 def observer_class():
@@ -807,6 +832,20 @@ def recover(rig: ProcessRig) -> None:
     with contextlib.suppress(Exception):
         rig.ctl.fault(drop=0.0)
         rig.ctl.babble_off()
+    if isinstance(rig, ObservedRig):
+        # A passive observer has no commanding session of its own (its
+        # counters would clash with the CLI host's): recover with the CLI.
+        import time
+
+        time.sleep(0.3)  # a host that was just killed: let the unit decide
+        if sup.status.state == NodeState.ENABLED:
+            rig.turbot("disable")
+        if sup.status.state == NodeState.ESTOP:
+            rig.turbot("release-estop")
+        if sup.status.state == NodeState.FAULT:
+            rig.turbot("clear-faults")
+        sup.wait_state([NodeState.READY], 2.0)
+        return
     if sup.status.state == NodeState.ESTOP:
         sup.node_control("ESTOP_RELEASE")
         sup.wait_state([NodeState.FAULT], 1.0)

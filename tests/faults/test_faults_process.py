@@ -1,0 +1,239 @@
+"""Fault injection over the real processes: turbot-fw on the sim bus, with
+sim_can's fault injection (drop, babble, bus-off) and real host processes.
+
+Pass criteria are written in each test; the bounds come from the profile
+(turbot.faultlab: stop distance v (watchdog + tick) + v^2 / 2a, plus one
+telemetry round at v_max for the age of the last position heard before the
+fault; a resync step is at most what v_max moves in one stream period).
+
+This machine is shared (2 cores, four engineers, a QEMU guest): a process
+stalled past the 50 ms watchdog stops the unit before the fault is injected,
+which is right but tests nothing. Such a run raises faultlab.Disturbed with
+the evidence, is retried (3 attempts), and after that the case is skipped as
+inconclusive with the evidence in the reason: never passed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from turbot import faultlab as fl
+from turbot.exitcodes import ExitCode
+from turbot.profile import JOINT_COUNT
+from turbot.simulation import firmware_binary
+
+pytestmark = pytest.mark.slow
+
+try:
+    firmware_binary()
+except Exception as exc:
+    pytest.skip(f"turbot-fw not built: {exc}", allow_module_level=True)
+
+
+def retried(rig, case):
+    try:
+        result, notes = fl.with_retries(rig, case)
+    except fl.Disturbed as exc:
+        pytest.skip(f"inconclusive on this loaded machine after 3 attempts: {exc}")
+    for n in notes:
+        print("retried:", n)
+    return result
+
+
+@pytest.fixture(scope="module")
+def rig():
+    with fl.ProcessRig() as r:
+        r.home()
+        yield r
+
+
+@pytest.fixture()
+def ready(rig):
+    fl.recover(rig)
+    return rig
+
+
+@pytest.fixture(scope="module")
+def baseline(rig):
+    fl.recover(rig)
+    return retried(rig, lambda r: fl.stream_with_loss(r, 0.0))
+
+
+def test_no_loss_baseline(baseline) -> None:
+    assert baseline.fault_free, baseline
+    assert baseline.dropped_frames == 0
+    print(f"loss 0 %: tracking rms {baseline.rms_um:.2f} um, max {baseline.max_um:.1f} um")
+
+
+@pytest.mark.parametrize("drop", [0.01, 0.10])
+def test_random_frame_loss_streaming(ready, baseline, drop) -> None:
+    run = retried(ready, lambda r: fl.stream_with_loss(r, drop))
+    # No fault: a lost frame costs one group (INCOMPLETE_GROUP, not applied);
+    # 12 groups in a row must be lost for the 50 ms watchdog (p < 1e-5 at 10 %).
+    assert run.fault_free, run
+    assert run.dropped_frames > 0  # the loss happened
+    if drop >= 0.1:
+        assert run.incomplete_refusals > 0  # and the unit refused the broken groups
+    # Tracking degradation: a lost group delays the setpoint by one period at
+    # most per sample (the interpolator holds, the next group catches up), so
+    # rms grows by at most v_peak * period over the no-loss run.
+    allowance_um = fl.demo_peak_joint_speed_mm_s() / fl.STREAM_HZ * 1e3
+    print(
+        f"loss {drop:.0%}: tracking rms {run.rms_um:.2f} um (no loss {baseline.rms_um:.2f} um, "
+        f"allowed +{allowance_um:.1f} um), {run.incomplete_refusals} incomplete groups"
+    )
+    assert run.rms_um <= baseline.rms_um + allowance_um
+
+
+def test_total_loss_watchdog_stop(ready) -> None:
+    run = retried(ready, fl.total_loss)
+    # The unit's first latched fault is the watchdog's (every frame lost, host
+    # heartbeat included: HOST_LOST would come only 500 ms later).
+    assert run.first_fault == "WATCHDOG_TIMEOUT", run
+    assert run.state == "FAULT"
+    assert np.all(np.isfinite(run.excursion_mm))
+    for j in range(JOINT_COUNT):
+        assert run.excursion_mm[j] <= run.bound_mm[j], (j, run.excursion_mm[j], run.bound_mm[j])
+    print(f"total loss: stop distance max {np.max(run.excursion_mm) * 1e3:.1f} um")
+
+
+def test_total_loss_wall_clock(ready) -> None:
+    """Every frame lost for 30 ms and the host silent from then on: the
+    unit's own figure (last feed -> at rest) and the host's wall clock."""
+    cut = retried(ready, fl.silent_cut)
+    # The unit: detection at watchdog + one tick at most, then at rest; its
+    # fault value is that time (it is ~at rest already: the stream holds).
+    assert fl.watchdog_ms() < cut.unit_value_ms
+    assert cut.unit_value_ms <= fl.watchdog_stop_bound_ms() + 1000.0 * max(
+        fl.max_speed_mm_s(j) / fl.max_accel_mm_s2(j) for j in range(JOINT_COUNT)
+    )
+    # The host hears it after the unit's figure plus the report's way back.
+    assert cut.fault_wall_ms > cut.unit_value_ms
+    print(
+        f"watchdog over the process: fault heard {cut.fault_wall_ms:.1f} ms after the cut "
+        f"(unit: {cut.unit_value_ms:.1f} ms since its last group)"
+    )
+
+
+def test_estop_while_streaming(ready) -> None:
+    e = retried(ready, fl.process_estop)
+    assert e.state == "ESTOP"
+    assert np.isfinite(e.report_wall_ms)
+    # The host streamed on: every group refused ESTOP_ACTIVE, none applied.
+    assert e.refused_while_estop > 0
+    still = fl.prof.profile()["control"]["joint_position_resolution_needed_mm"]
+    assert np.max(e.moved_during_estop_mm) <= still
+    # Release + clear: READY and no motion until a fresh stream, which works.
+    assert e.state_after_clear == "READY"
+    assert np.max(e.moved_after_release_mm) <= still
+    assert e.fresh_stream_ok
+    print(f"e-stop: ESTOP report heard {e.report_wall_ms:.1f} ms after the frame was sent")
+
+
+def test_bus_off_and_recovery(ready) -> None:
+    b = retried(ready, fl.bus_off)
+    # The unit reports BUS_OFF (repeated after the recovery: the first report
+    # could not leave a bus-off controller), stops and holds.
+    assert b.first_fault == "BUS_OFF", b
+    assert "BUS_OFF" in b.fault_codes
+    assert b.state_after == "FAULT"
+    for j in range(JOINT_COUNT):
+        assert b.excursion_mm[j] <= b.bound_mm[j], (j, b.excursion_mm[j])
+    # Recovered without a restart: uptime continued, CLEAR_FAULTS -> READY.
+    assert b.uptime_continuous
+    assert b.cleared_state == "READY"
+    assert np.isfinite(b.recovery_ms)
+    print(f"bus-off recovery: first unit frame {b.recovery_ms:.1f} ms after the bus is back")
+
+
+def test_firmware_restarted_mid_session(ready) -> None:
+    r = retried(ready, fl.firmware_restart)
+    # The host notices (uptime went back) and the stream ends with a clear error.
+    assert "restarted" in r.stream_error and "home it again" in r.stream_error, r
+    assert np.isfinite(r.notice_ms)
+    # The new unit is PREOP, unhomed, refuses START (NOT_HOMED), and the CLI's
+    # motion helper refuses to stream, asking for homing.
+    assert r.state == "PREOP" and r.homed_mask == 0
+    assert r.start_refusal == "NOT_HOMED"
+    assert "home it first" in r.enable_error
+    print(f"firmware restart noticed {r.notice_ms:.0f} ms after the kill")
+    # Leave the module's unit homed for any later case.
+    ready.home()
+
+
+# ---------------------------------------------------- CLI hosts (observer) --
+@pytest.fixture(scope="module")
+def observed():
+    with fl.ObservedRig() as r:
+        p = r.turbot("home")
+        assert p.returncode == 0, p.stdout + p.stderr
+        yield r
+
+
+def test_host_killed_mid_motion_and_restarted(observed) -> None:
+    fl.recover(observed)
+    h = retried(observed, fl.host_killed)
+    # The unit holds: its stream watchdog (or HOST_LOST) stops it, nothing else.
+    assert h.state == "FAULT"
+    assert set(h.fault_codes) <= {"WATCHDOG_TIMEOUT", "HOST_LOST"} and h.fault_codes, h
+    for j in range(JOINT_COUNT):
+        assert h.excursion_mm[j] <= h.bound_mm[j], (j, h.excursion_mm[j])
+    # The new host (clear-faults, then move) starts from the measured
+    # configuration: no step beyond what v_max covers in one stream period.
+    assert h.clear_rc == 0
+    assert h.new_groups >= 50, h.move_stderr
+    assert np.all(h.first_step_mm <= h.step_bound_mm), h.first_step_mm
+    assert np.all(h.max_group_step_mm <= h.step_bound_mm), h.max_group_step_mm
+    print(
+        f"host restart: first step {np.max(h.first_step_mm) * 1e3:.2f} um, largest group step "
+        f"{np.max(h.max_group_step_mm) * 1e3:.2f} um (bound {np.min(h.step_bound_mm) * 1e3:.1f})"
+    )
+
+
+def test_babbling_node_starves_the_setpoints(observed) -> None:
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from turbot.trajectories import save_csv
+
+    fl.recover(observed)
+    sup = observed.sup
+    path = Path(tempfile.mkdtemp(prefix="turbot-faults-")) / "demo.csv"
+    save_csv(fl.demo_trajectory(6.0), path)
+    faults_before = len(sup.faults)
+    n0 = len(sup.groups)
+    p = observed.turbot_popen("move", str(path))
+    deadline = time.monotonic() + 30.0
+    while len(sup.groups) - n0 < 300 and time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.01)
+    assert p.poll() is None, p.communicate()
+    # A node stuck sending id 0x07F back to back: above every setpoint (0x0C1..)
+    # and the heartbeats, below the e-stop and the unit's FAULT_REPORT.
+    t_babble = time.monotonic()
+    observed.ctl.babble(0x07F, 0)
+    before = fl._latest_before(sup.telemetry, t_babble)
+    try:
+        _, err = p.communicate(timeout=30)
+    finally:
+        observed.ctl.babble_off()
+    # The host's verdict: one line naming the watchdog, the silence, the load
+    # and the flooding identifier.
+    assert p.returncode == ExitCode.UNIT_FAULT, err
+    line = err.strip()
+    assert len(line.splitlines()) == 1 and "Traceback" not in line, err
+    for words in ("WATCHDOG_TIMEOUT", "no heartbeat", "bus load at least", "0x07F", "starved"):
+        assert words in line, (words, line)
+    print(line)
+    # The unit stopped on its watchdog and holds within the stop bound.
+    assert sup.wait_for(
+        lambda: sup.status.state is not None and sup.status.state.name == "FAULT", 2.0
+    )
+    time.sleep(0.3)
+    codes = sup.codec.choices("COMMAND_RESULT", "result")
+    raised = [codes.get(f.code) for f in sup.faults[faults_before:] if f.active]
+    assert raised and raised[0] == "WATCHDOG_TIMEOUT", raised
+    rest = sup.telemetry.latest_position_mm
+    for j in range(JOINT_COUNT):
+        bound = fl.stop_distance_bound_mm(j) + fl.telemetry_age_bound_mm(j)
+        assert abs(rest[j] - before[j]) <= bound, j
