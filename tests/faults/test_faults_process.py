@@ -74,10 +74,10 @@ def test_random_frame_loss_streaming(ready, baseline, drop) -> None:
     assert run.dropped_frames > 0  # the loss happened
     if drop >= 0.1:
         assert run.incomplete_refusals > 0  # and the unit refused the broken groups
-    # Tracking degradation: a lost group delays the setpoint by one period at
-    # most per sample (the interpolator holds, the next group catches up), so
-    # rms grows by at most v_peak * period over the no-loss run.
-    allowance_um = fl.demo_peak_joint_speed_mm_s() / fl.STREAM_HZ * 1e3
+    # Tracking degradation, bounded by the longest run of lost groups times
+    # what the setpoint moves in a period (faultlab.loss_tracking_allowance_um
+    # has the derivation): at 1 % ~15 um, at 10 % ~30 um over the no-loss rms.
+    allowance_um = fl.loss_tracking_allowance_um(drop, groups=run.sent)
     print(
         f"loss {drop:.0%}: tracking rms {run.rms_um:.2f} um (no loss {baseline.rms_um:.2f} um, "
         f"allowed +{allowance_um:.1f} um), {run.incomplete_refusals} incomplete groups"

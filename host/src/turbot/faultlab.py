@@ -602,6 +602,23 @@ def demo_peak_joint_speed_mm_s(duration_s: float = 3.0) -> float:
     return float(np.max(np.abs(np.diff(q[:, :9], axis=0))) * STREAM_HZ)
 
 
+def loss_tracking_allowance_um(drop: float, groups: int = 750, duration_s: float = 3.0) -> float:
+    """How much a frame loss may add to the tracking rms of the demo stream.
+
+    A group is lost when any of its 4 frames is: q = 1 - (1 - drop)^4. While
+    n groups in a row are lost the interpolator holds the last one and the
+    setpoint falls behind by up to n periods at the commanded speed; the next
+    group takes it back in one more period. So the added error never exceeds
+    (n_max + 1) v_peak T, with n_max the longest run of lost groups: about
+    log(N) / log(1/q) for N groups (the expected longest run of a Bernoulli
+    sequence), rounded up. rms is a norm: rms(e0 + e_loss) <= rms(e0) +
+    max |e_loss|, so the allowance adds to the no-loss rms.
+    """
+    q = 1.0 - (1.0 - drop) ** 4
+    longest = math.ceil(math.log(groups) / math.log(1.0 / q)) if q > 0.0 else 0
+    return (longest + 1) * demo_peak_joint_speed_mm_s(duration_s) / STREAM_HZ * 1e3
+
+
 def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> LossRun:
     """Stream the demo trajectory at 250 Hz with a random frame loss on the
     whole bus (host and unit frames alike) during the trajectory proper.
@@ -826,6 +843,7 @@ def ensure_streaming(rig: ProcessRig, faults_before: int, what: str) -> None:
 
 def recover(rig: ProcessRig) -> None:
     """Back to READY after a case (CLEAR_FAULTS; e-stop released first)."""
+    from turbot.exitcodes import UserError
     from turbot.supervisor import NodeState
 
     sup = rig.sup
@@ -846,14 +864,24 @@ def recover(rig: ProcessRig) -> None:
             rig.turbot("clear-faults")
         sup.wait_state([NodeState.READY], 2.0)
         return
-    if sup.status.state == NodeState.ESTOP:
-        sup.node_control("ESTOP_RELEASE")
-        sup.wait_state([NodeState.FAULT], 1.0)
-    if sup.status.state == NodeState.ENABLED:
-        sup.node_control("STOP")
-    if sup.status.state == NodeState.FAULT:
-        sup.node_control("CLEAR_FAULTS")
-    sup.wait_state([NodeState.READY], 2.0)
+    import time
+
+    # Judge on fresh heartbeats (the state seen may be one heartbeat old);
+    # a few rounds, since a fault may latch while we clear the previous one.
+    for _ in range(4):
+        t = time.monotonic()
+        sup.wait_for(lambda t=t: sup.status.last_heartbeat > t, 0.5)
+        state = sup.status.state
+        if state == NodeState.READY:
+            return
+        with contextlib.suppress(UserError):
+            if state == NodeState.ESTOP:
+                sup.node_control("ESTOP_RELEASE")
+            elif state == NodeState.ENABLED:
+                sup.node_control("STOP")
+            elif state == NodeState.FAULT:
+                sup.node_control("CLEAR_FAULTS")
+    sup.wait_state([NodeState.READY], 1.0)
 
 
 def with_retries(rig: ProcessRig, case, attempts: int = 3):

@@ -37,6 +37,34 @@ GOALS: dict[str, Goal] = {
 }
 
 
+def _fault_goals() -> dict[str, Goal]:
+    """Goals of the reliability figures, derived from the profile (the
+    derivations are in turbot.faultlab's docstring)."""
+    from turbot import faultlab as fl
+
+    stop_um = min(fl.stop_distance_bound_mm(j) for j in range(10)) * 1e3
+    step_um = min(fl.stream_step_bound_mm(j) for j in range(10)) * 1e3
+    return {
+        "faults.watchdog_stop_ms": _le(fl.watchdog_stop_bound_ms()),
+        # The smallest joint bound (seg-1 backbones) for the max over joints:
+        # conservative; the ratio is each joint against its own bound.
+        "faults.watchdog_stop_distance_um_max": _le(round(stop_um, 1)),
+        "faults.watchdog_stop_distance_ratio_max": _le(1.0),
+        "faults.total_loss_stop_distance_ratio_max": _le(1.0),
+        "faults.estop_latency_ms": _le(fl.tick_ms()),
+        "faults.bad_frames_applied": _eq(0),
+        "faults.loss1_tracking_degradation_um": _le(round(fl.loss_tracking_allowance_um(0.01), 1)),
+        "faults.loss10_tracking_degradation_um": _le(round(fl.loss_tracking_allowance_um(0.1), 1)),
+        # The host hears a recovered unit within one of its heartbeats (100 ms).
+        "faults.busoff_recovery_ms": _le(100.0),
+        "faults.host_restart_step_um_max": _le(round(step_um, 1)),
+        "fuzz.crashes": _eq(0),
+    }
+
+
+GOALS.update(_fault_goals())
+
+
 def verdict(key: str, value: float) -> str:
     goal = GOALS.get(key)
     if goal is None:

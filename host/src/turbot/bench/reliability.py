@@ -1,0 +1,252 @@
+"""`turbot bench reliability`: fault-injection figures, plus engineer G's
+fuzzing and power-cut figures, in one report.
+
+Measured by the same code as tests/faults (turbot.faultlab):
+
+- faults.watchdog_stop_ms: lockstep SIL, exact: ticks from the last fresh
+  group to the start of the controlled stop, joints moving at speed (goal:
+  watchdog + one tick, the profile's).
+- faults.watchdog_stop_distance_um_max / _ratio_max: SIL, the same run: the
+  largest distance a joint travels after the stream falls silent, and the
+  largest ratio to that joint's bound v (watchdog + tick) + v^2 / 2a.
+- faults.total_loss_stop_distance_um_max: the process run: 100 % loss on
+  the sim bus while streaming, distance from the last position heard.
+- faults.watchdog_fault_wall_ms: the process run: 30 ms of total loss then a
+  silent host; cut -> the unit's FAULT_REPORT heard (wall clock), beside the
+  unit's own figure faults.watchdog_fault_unit_ms.
+- faults.estop_latency_ms: SIL, exact: frame in -> drives off (ticks x 1 ms);
+  faults.estop_report_wall_ms: the process: ESTOP sent -> its FAULT_REPORT heard.
+- faults.loss{0,1,10}_tracking_rms_um: joint tracking rms while streaming the
+  demo trajectory with 0, 1, 10 % random frame loss on the sim bus;
+  faults.loss{1,10}_tracking_degradation_um = rms - rms at no loss.
+- faults.busoff_recovery_ms: bus back -> first frame of the unit heard.
+- faults.host_restart_step_um_max: a `turbot move` SIGKILLed mid-motion, a
+  new one started: its first group against the measured joints.
+- faults.firmware_restart_notice_ms: turbot-fw killed and restarted -> the
+  host sees its uptime go back.
+- faults.inconclusive_runs: process runs spoiled by a stall on this loaded
+  machine and repeated (each case: 3 attempts, then NaN).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from turbot import faultlab as fl
+
+
+def _say(key: str, value: float, note: str = "") -> None:
+    print(f"  {key:<46} {value:>10.4g}  {note}", flush=True)
+
+
+def _plot_watchdog(w: fl.WatchdogStop, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for j in fl.MOVING_JOINTS:
+        d = (w.trace_mm[:, j] - w.trace_mm[0, j]) * 1e3
+        ax.plot(
+            w.trace_t_ms, d, label=f"joint {j} (bound {fl.stop_distance_bound_mm(j) * 1e3:.0f} um)"
+        )
+    ax.axvline(fl.watchdog_ms(), color="k", ls="--", lw=0.8, label="watchdog timeout")
+    ax.axvline(w.detect_ms, color="r", ls=":", lw=1.0, label=f"stop starts ({w.detect_ms:.0f} ms)")
+    ax.axvline(
+        w.fault_ms, color="m", ls=":", lw=1.0, label=f"WATCHDOG_TIMEOUT ({w.fault_ms:.0f} ms)"
+    )
+    ax.set_xlim(0, w.fault_ms + 100)
+    ax.set_xlabel("time since the last fresh group [ms]")
+    ax.set_ylabel("distance since silence [um]")
+    ax.set_title("Setpoint watchdog stop (SIL, joints jogging at their limits)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def _plot_estop(e: fl.EstopRun, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for j in (0, 1, 2):
+        ax.plot(e.trace_t_ms, e.trace_mm[:, j], label=f"joint {j}")
+    ax.axvline(e.estop_t_ms, color="r", ls="--", lw=1.0, label="ESTOP frame")
+    ax.axvline(e.release_t_ms, color="g", ls="--", lw=1.0, label="release + clear + START")
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("measured joint position [mm]")
+    ax.set_title(
+        f"E-stop while streaming at 250 Hz (SIL): drives off in {e.latency_ticks} tick; "
+        "no motion after release"
+    )
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def _plot_total_loss(t: fl.TotalLoss, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for j in range(9):
+        ax.plot(t.trace_t_s * 1e3, t.trace_mm[:, j], lw=0.9, label=f"joint {j}")
+    ax.axvline(t.cut_t_s * 1e3, color="r", ls="--", lw=1.0, label="100 % frame loss")
+    ax.set_xlabel("host time [ms]")
+    ax.set_ylabel("joint position heard (JOINT_STATUS) [mm]")
+    ax.set_title("Total frame loss while streaming (turbot-fw on the sim bus)")
+    ax.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def _sil_figures(out: Path, figures: dict[str, float]) -> None:
+    w = fl.sil_watchdog_stop()
+    figures["faults.watchdog_stop_ms"] = w.detect_ms
+    figures["faults.watchdog_stop_distance_um_max"] = float(np.max(w.distance_mm) * 1e3)
+    figures["faults.watchdog_stop_distance_ratio_max"] = float(
+        np.max(w.distance_mm / fl.stop_distance_bounds_mm())
+    )
+    _say(
+        "faults.watchdog_stop_ms",
+        w.detect_ms,
+        f"(SIL exact; bound {fl.watchdog_stop_bound_ms():g})",
+    )
+    _say("faults.watchdog_stop_distance_um_max", figures["faults.watchdog_stop_distance_um_max"])
+    _plot_watchdog(w, out / "faults_watchdog.png")
+    e = fl.sil_estop()
+    figures["faults.estop_latency_ms"] = e.latency_ticks * fl.tick_ms()
+    _say("faults.estop_latency_ms", figures["faults.estop_latency_ms"], "(SIL exact)")
+    _plot_estop(e, out / "faults_estop.png")
+    cases = fl.sil_refusals()
+    wrong = sum(1 for c in cases if c.answered != c.expected or c.setpoint_change_mm != 0.0)
+    figures["faults.bad_frames_applied"] = float(wrong)
+    _say("faults.bad_frames_applied", float(wrong), f"({len(cases)} kinds of bad frame)")
+
+
+def _process_figures(out: Path, figures: dict[str, float]) -> None:
+    inconclusive = 0
+
+    def attempt(rig, case, key_note: str):
+        nonlocal inconclusive
+        try:
+            result, notes = fl.with_retries(rig, case)
+        except fl.Disturbed as exc:
+            inconclusive += 3
+            print(f"  ({key_note}: inconclusive after 3 attempts: {exc})", flush=True)
+            result, notes = None, []
+        except Exception as exc:  # one case failing is a NaN figure, not the end of the bench
+            print(f"  ({key_note}: FAILED: {type(exc).__name__}: {exc})", flush=True)
+            result, notes = None, []
+        inconclusive += len(notes)
+        with contextlib.suppress(Exception):
+            fl.recover(rig)
+        return result
+
+    with fl.ProcessRig() as rig:
+        rig.home()
+        runs = {}
+        for pct, drop in ((0, 0.0), (1, 0.01), (10, 0.1)):
+            r = attempt(rig, lambda x, d=drop: fl.stream_with_loss(x, d), f"loss {pct} %")
+            runs[pct] = r
+            value = r.rms_um if r is not None and r.fault_free else math.nan
+            figures[f"faults.loss{pct}_tracking_rms_um"] = value
+            _say(
+                f"faults.loss{pct}_tracking_rms_um",
+                value,
+                "" if r is None else f"faults: {r.faults}",
+            )
+        for pct in (1, 10):
+            figures[f"faults.loss{pct}_tracking_degradation_um"] = (
+                figures[f"faults.loss{pct}_tracking_rms_um"]
+                - figures["faults.loss0_tracking_rms_um"]
+            )
+        t = attempt(rig, fl.total_loss, "total loss")
+        if t is not None:
+            figures["faults.total_loss_stop_distance_um_max"] = float(np.max(t.excursion_mm) * 1e3)
+            figures["faults.total_loss_stop_distance_ratio_max"] = float(
+                np.max(t.excursion_mm / t.bound_mm)
+            )
+            _say(
+                "faults.total_loss_stop_distance_um_max",
+                figures["faults.total_loss_stop_distance_um_max"],
+                f"(first fault {t.first_fault})",
+            )
+            _plot_total_loss(t, out / "faults_total_loss.png")
+        c = attempt(rig, fl.silent_cut, "silent cut")
+        figures["faults.watchdog_fault_wall_ms"] = math.nan if c is None else c.fault_wall_ms
+        figures["faults.watchdog_fault_unit_ms"] = math.nan if c is None else c.unit_value_ms
+        _say(
+            "faults.watchdog_fault_wall_ms",
+            figures["faults.watchdog_fault_wall_ms"],
+            f"(unit's own: {figures['faults.watchdog_fault_unit_ms']:.1f} ms)",
+        )
+        e = attempt(rig, fl.process_estop, "e-stop")
+        figures["faults.estop_report_wall_ms"] = math.nan if e is None else e.report_wall_ms
+        _say("faults.estop_report_wall_ms", figures["faults.estop_report_wall_ms"])
+        b = attempt(rig, fl.bus_off, "bus-off")
+        figures["faults.busoff_recovery_ms"] = math.nan if b is None else b.recovery_ms
+        _say(
+            "faults.busoff_recovery_ms",
+            figures["faults.busoff_recovery_ms"],
+            "" if b is None else f"(first fault {b.first_fault})",
+        )
+        f = attempt(rig, fl.firmware_restart, "firmware restart")
+        figures["faults.firmware_restart_notice_ms"] = math.nan if f is None else f.notice_ms
+        _say("faults.firmware_restart_notice_ms", figures["faults.firmware_restart_notice_ms"])
+    with fl.ObservedRig() as obs:
+        p = obs.turbot("home")
+        if p.returncode == 0:
+            h = attempt(obs, fl.host_killed, "host kill")
+            value = (
+                math.nan if h is None or h.new_groups == 0 else float(np.max(h.first_step_mm) * 1e3)
+            )
+            figures["faults.host_restart_step_um_max"] = value
+            _say("faults.host_restart_step_um_max", value)
+    figures["faults.inconclusive_runs"] = float(inconclusive)
+    _say(
+        "faults.inconclusive_runs", float(inconclusive), f"(load average {os.getloadavg()[0]:.1f})"
+    )
+
+
+def _merge(name: str, out_dir: str, quick: bool, figures: dict[str, float]) -> None:
+    try:
+        module = importlib.import_module(f"turbot.bench.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"turbot.bench.{name}":
+            raise
+        print(f"  (turbot.bench.{name} is not there yet: its figures are skipped)", flush=True)
+        return
+    print(f"  -- {name}", flush=True)
+    figures.update(module.run(out_dir=out_dir, quick=quick))
+
+
+def run(out_dir: str = "out/bench", quick: bool = False) -> dict[str, float]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figures: dict[str, float] = {}
+    _sil_figures(out, figures)
+    _process_figures(out, figures)
+    for name in ("fuzzing", "powercut"):
+        _merge(name, out_dir, quick, figures)
+    crashes = [v for k, v in figures.items() if k.startswith("fuzz.") and k.endswith(".crashes")]
+    if crashes:
+        figures["fuzz.crashes"] = float(sum(crashes))
+    print(
+        f"  plots: {out}/faults_watchdog.png, faults_estop.png, faults_total_loss.png", flush=True
+    )
+    return figures
