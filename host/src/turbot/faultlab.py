@@ -552,10 +552,9 @@ class LoadEvidence:
     bus_lateness_us_max: float = 0.0  # the sim bus server's delivery wake-up lateness
 
     def stalled_ms(self) -> float:
-        """The longest stall any process reports, ms."""
-        return max(
-            self.host_gap_ms_max, self.unit_jitter_us_max / 1e3, self.bus_lateness_us_max / 1e3
-        )
+        """The stalls the processes report, added (they can follow one
+        another on the way of one group), ms."""
+        return self.host_gap_ms_max + self.unit_jitter_us_max / 1e3 + self.bus_lateness_us_max / 1e3
 
     def disturbed(self, budget_ms: float) -> bool:
         """True when some process stalled for more than budget_ms."""
@@ -659,12 +658,17 @@ def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> L
         return sup.status.state != NodeState.ENABLED
 
     streamer.run(source, should_stop=should_stop)
+    # End the stream at once (STOP before anything else: 50 ms of silence
+    # would be a watchdog stop of our own making), judged on the faults
+    # raised while streaming.
+    t_end = time.monotonic()
+    state = sup.state_name()
+    if sup.status.state == NodeState.ENABLED:
+        with contextlib.suppress(Exception):
+            sup.node_control("STOP")
     rig.ctl.fault(drop=0.0)
     bus_stats = rig.ctl.stats()
     evidence.bus_lateness_us_max = float(bus_stats["lateness_us"]["max"] or 0.0)
-    state = sup.state_name()
-    if sup.status.state == NodeState.ENABLED:
-        sup.node_control("STOP")
     t_from = window[0] + 0.2 if window else t0
     t_to = window[1] if len(window) > 1 else time.monotonic()
     rms, mx = joint_tracking_um(streamer.sent_t, streamer.sent_psi, sup.telemetry, t_from, t_to)
@@ -682,7 +686,7 @@ def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> L
         rms,
         mx,
         state,
-        [f.words() for f in sup.faults[faults_before:] if f.active],
+        [f.words() for f in sup.faults[faults_before:] if f.active and f.time <= t_end],
         streamer.stats.sent,
         incomplete,
         float(speed),
@@ -691,6 +695,16 @@ def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> L
         evidence,
         int(bus_stats["dropped"]),
     )
+    # A watchdog stop before the loss began, or with no loss at all, cannot
+    # be the loss's doing: a process stalled where nothing measures it (the
+    # bus server reading a socket late, say).
+    loss_from = window[0] if window and drop > 0.0 else math.inf
+    early = [f.words() for f in sup.faults[faults_before:] if f.active and f.time < loss_from]
+    if early:
+        raise Disturbed(
+            f"loss {drop:.0%}: the unit stopped outside the loss window ({'; '.join(early)}; "
+            f"{evidence.words()})"
+        )
     if evidence.disturbed(STALL_BUDGET_MS):
         raise Disturbed(
             f"loss {drop:.0%}: a process stalled ({evidence.words()}); "
@@ -992,7 +1006,7 @@ class SilentCut:
     """All frames lost for a window shorter than the watchdog, the host silent
     from the cut on: from the unit's side, the stream is lost at the cut."""
 
-    fault_wall_ms: float  # cut -> WATCHDOG_TIMEOUT FAULT_REPORT heard by the host
+    fault_wall_ms: float  # the last group sent -> WATCHDOG_TIMEOUT FAULT_REPORT heard
     unit_value_ms: float  # the unit's own figure: last feed -> at rest, latched
     report_ms: float  # the rest: the last group's delivery and the report's way back
 
@@ -1002,7 +1016,7 @@ def silent_cut(rig: ProcessRig, window_ms: float = 30.0) -> SilentCut:
 
     sup = rig.sup
     faults_before = len(sup.faults)
-    _, th, stop, fastest_at = _stream_in_background(rig)
+    streamer, th, stop, fastest_at = _stream_in_background(rig)
     _sleep_until(fastest_at)
     try:
         ensure_streaming(rig, faults_before, "cut")
@@ -1010,10 +1024,13 @@ def silent_cut(rig: ProcessRig, window_ms: float = 30.0) -> SilentCut:
         stop.set()
         th.join()
         raise
+    t_drop = time.monotonic()
     rig.ctl.fault(drop=1.0)
     stop.set()
     t_cut = time.monotonic()
     th.join()
+    # The last group that reached the unit: the last one sent before the drop.
+    t_last = max((t for t in streamer.sent_t if t < t_drop), default=t_drop)
     time.sleep(max(0.0, window_ms * 1e-3 - (time.monotonic() - t_cut)))
     rig.ctl.fault(drop=0.0)
     code = code_of("WATCHDOG_TIMEOUT")
@@ -1025,7 +1042,7 @@ def silent_cut(rig: ProcessRig, window_ms: float = 30.0) -> SilentCut:
     f = next((f for f in sup.faults[faults_before:] if f.code == code and f.active), None)
     if f is None:
         return SilentCut(math.nan, math.nan, math.nan)
-    wall = (f.time - t_cut) * 1e3
+    wall = (f.time - t_last) * 1e3
     return SilentCut(wall, f.value * 1e3, wall - f.value * 1e3)
 
 

@@ -97,7 +97,7 @@ def stream(
 
 # A unit heartbeat older than this (10 Hz heartbeats) means the unit is not
 # heard any more: dead, bus-off, or starved by higher-priority traffic.
-HEARTBEAT_STALE_S = 0.35
+HEARTBEAT_STALE_S = 0.5
 
 
 def end_stream(
