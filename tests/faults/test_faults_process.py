@@ -204,49 +204,17 @@ def test_host_killed_mid_motion_and_restarted(observed) -> None:
 
 
 def test_babbling_node_starves_the_setpoints(observed) -> None:
-    import tempfile
-    import time
-    from pathlib import Path
-
-    from turbot.trajectories import save_csv
-
     fl.recover(observed)
-    sup = observed.sup
-    path = Path(tempfile.mkdtemp(prefix="turbot-faults-")) / "demo.csv"
-    save_csv(fl.demo_trajectory(6.0), path)
-    faults_before = len(sup.faults)
-    n0 = len(sup.groups)
-    p = observed.turbot_popen("move", str(path))
-    deadline = time.monotonic() + 30.0
-    while len(sup.groups) - n0 < 300 and time.monotonic() < deadline and p.poll() is None:
-        time.sleep(0.01)
-    assert p.poll() is None, p.communicate()
-    # A node stuck sending id 0x07F back to back: above every setpoint (0x0C1..)
-    # and the heartbeats, below the e-stop and the unit's FAULT_REPORT.
-    t_babble = time.monotonic()
-    observed.ctl.babble(0x07F, 0)
-    before = fl._latest_before(sup.telemetry, t_babble)
-    try:
-        _, err = p.communicate(timeout=30)
-    finally:
-        observed.ctl.babble_off()
+    b = retried(observed, fl.babble)
     # The host's verdict: one line naming the watchdog, the silence, the load
     # and the flooding identifier.
-    assert p.returncode == ExitCode.UNIT_FAULT, err
-    line = err.strip()
-    assert len(line.splitlines()) == 1 and "Traceback" not in line, err
+    assert b.returncode == ExitCode.UNIT_FAULT, b.message
+    line = b.message.strip()
+    assert len(line.splitlines()) == 1 and "Traceback" not in line, b.message
     for words in ("WATCHDOG_TIMEOUT", "no heartbeat", "bus load at least", "0x07F", "starved"):
         assert words in line, (words, line)
     print(line)
-    # The unit stopped on its watchdog and holds within the stop bound.
-    assert sup.wait_for(
-        lambda: sup.status.state is not None and sup.status.state.name == "FAULT", 2.0
-    )
-    time.sleep(0.3)
-    codes = sup.codec.choices("COMMAND_RESULT", "result")
-    raised = [codes.get(f.code) for f in sup.faults[faults_before:] if f.active]
-    assert raised and raised[0] == "WATCHDOG_TIMEOUT", raised
-    rest = sup.telemetry.latest_position_mm
+    # The unit stopped on its own watchdog and holds within the stop bound.
+    assert b.first_fault == "WATCHDOG_TIMEOUT", b
     for j in range(JOINT_COUNT):
-        bound = fl.stop_distance_bound_mm(j) + fl.telemetry_age_bound_mm(j)
-        assert abs(rest[j] - before[j]) <= bound, j
+        assert b.excursion_mm[j] <= b.bound_mm[j], (j, b.excursion_mm[j])

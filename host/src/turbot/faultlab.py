@@ -516,6 +516,8 @@ def joint_tracking_um(sent_t, sent_psi, tel, t_from: float, t_to: float) -> tupl
             k = int(np.searchsorted(st, ti, side="right")) - 1
             if k >= 0:
                 errs.append((pi - sq[k, j]) * 1e3)
+    if not errs:
+        return math.nan, math.nan
     e = np.asarray(errs)
     return float(np.sqrt(np.mean(e**2))), float(np.max(np.abs(e)))
 
@@ -1255,9 +1257,12 @@ def host_killed(rig: ObservedRig, groups_before_kill: int = 500) -> HostKill:
     deadline = time.monotonic() + 30.0
     while len(sup.groups) - n1 < 100 and time.monotonic() < deadline and p2.poll() is None:
         time.sleep(0.01)
+    ended_early = p2.poll() is not None
     p2.kill()
     _, err2 = p2.communicate()
     new = sup.groups[n1:]
+    if ended_early and len(new) < 100:
+        raise Disturbed(f"the new host's turbot move ended after {len(new)} groups: {err2.strip()}")
     bound = np.array(
         [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
     )
@@ -1353,4 +1358,59 @@ def firmware_restart(rig: ProcessRig) -> FirmwareRestart:
         sup.status.homed_mask,
         refusal,
         enable_error,
+    )
+
+
+@dataclass
+class BabbleRun:
+    returncode: int
+    message: str  # the CLI's stderr
+    first_fault: str  # the first fault the unit reported once heard again
+    excursion_mm: np.ndarray
+    bound_mm: np.ndarray
+
+
+BABBLE_ID = 0x07F  # above every setpoint (0x0C1..) and heartbeat; below the e-stop and FAULT_REPORT
+
+
+def babble(rig: ObservedRig, groups_before: int = 300) -> BabbleRun:
+    """A node stuck sending BABBLE_ID back to back while `turbot move` streams."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from turbot.trajectories import save_csv
+
+    sup = rig.sup
+    path = Path(tempfile.mkdtemp(prefix="turbot-faults-")) / "demo.csv"
+    save_csv(demo_trajectory(6.0), path)
+    faults_before = len(sup.faults)
+    n0 = len(sup.groups)
+    p = rig.turbot_popen("move", str(path))
+    deadline = time.monotonic() + 30.0
+    while len(sup.groups) - n0 < groups_before and time.monotonic() < deadline:
+        if p.poll() is not None:
+            _, err = p.communicate()
+            raise Disturbed(f"turbot move ended before the babble: {err.strip()}")
+        time.sleep(0.01)
+    t_babble = time.monotonic()
+    rig.ctl.babble(BABBLE_ID, 0)
+    before = _latest_before(sup.telemetry, t_babble)
+    try:
+        _, err = p.communicate(timeout=30)
+    finally:
+        rig.ctl.babble_off()
+    sup.wait_for(lambda: sup.status.last_heartbeat > time.monotonic() - 0.05, 2.0)
+    time.sleep(0.3)
+    codes = sup.codec.choices("COMMAND_RESULT", "result")
+    raised = [codes.get(f.code, str(f.code)) for f in sup.faults[faults_before:] if f.active]
+    bound = np.array(
+        [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
+    )
+    return BabbleRun(
+        p.returncode,
+        err,
+        raised[0] if raised else "",
+        np.abs(sup.telemetry.latest_position_mm - before),
+        bound,
     )
