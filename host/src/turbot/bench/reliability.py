@@ -232,7 +232,10 @@ def _merge(name: str, out_dir: str, quick: bool, figures: dict[str, float]) -> N
         print(f"  (turbot.bench.{name} is not there yet: its figures are skipped)", flush=True)
         return
     print(f"  -- {name}", flush=True)
-    figures.update(module.run(out_dir=out_dir, quick=quick))
+    try:
+        figures.update(module.run(out_dir=out_dir, quick=quick))
+    except Exception as exc:  # their failure is reported, and ours still are
+        print(f"  (turbot.bench.{name} FAILED: {type(exc).__name__}: {exc})", flush=True)
 
 
 def run(out_dir: str = "out/bench", quick: bool = False) -> dict[str, float]:
