@@ -202,6 +202,14 @@ void Unit::on_node_control(const hal::CanFrame& f) {
   if (!check_e2e(f, TURBOT_CAN_NODE_CONTROL_LENGTH, counter_node_)) return;
   turbot_can_node_control_t msg{};
   turbot_can_node_control_unpack(&msg, f.data, f.dlc);
+  // A STOP that arrives during the watchdog's controlled stop must not erase
+  // it (ENABLED -> READY, nothing latched): the stream was lost, and once the
+  // watchdog expired the fault is certain. Latch it now; the stop under way
+  // goes on as the fault's hold, and STOP in FAULT is a no-op.
+  if (state_ == NodeState::kEnabled && watchdog_stopping_ &&
+      msg.command == static_cast<uint8_t>(NodeCommand::kStop)) {
+    raise_fault(code::kWatchdogTimeout, 255, seconds_since(watchdog_.fed_us()));
+  }
   const NodeDecision d = decide(state_, msg.command, all_homed());
   if (d.result != code::kOk) {
     refuse(f, d.result, 255);

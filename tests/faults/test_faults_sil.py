@@ -103,3 +103,28 @@ def test_bus_off_stops_and_reports_again_after_recovery() -> None:
     u.node_control("CLEAR_FAULTS")
     u.step(2)
     assert u.state == "READY"
+
+
+def test_stop_during_the_watchdog_stop_still_latches_the_fault() -> None:
+    """Regression: a host that saw its groups refused (WRONG_STATE during the
+    watchdog's stop) and sent STOP took the unit to READY with nothing
+    latched: the lost stream went unreported and the host blamed the
+    refusal. The fault now latches at the STOP; the controlled stop goes on."""
+    u, _ = fl.sil_streaming_unit(seed=6)
+    start = u.measured_mm(1)
+    u.send("JOINT_SETPOINT", joint_index=1, target_mm=2.0, speed_limit_mm_s=0.0)
+    u.step_until(lambda x: x.watchdog_stopping, 0.2, chunk=1)
+    assert u.watchdog_stopping and u.state == "ENABLED"
+    u.recv("FAULT_REPORT")
+    u.results()
+    u.node_control("STOP")
+    u.step(1, chunk=1)
+    answer = u.results()
+    assert [(r["result"], r["state"]) for r in answer] == [(CODES["OK"], 5)]  # FAULT
+    assert u.state == "FAULT" and u.drives_powered  # hold, not drives off
+    assert (CODES["WATCHDOG_TIMEOUT"], 255) in u.faults()
+    reports = [f.signals for f in u.recv("FAULT_REPORT")]
+    assert [(r["code"], r["active"]) for r in reports] == [(CODES["WATCHDOG_TIMEOUT"], 1)]
+    # The stop finishes under control: no reversal, within the derived bound.
+    u.step(300)
+    assert 0.0 < u.measured_mm(1) - start <= fl.stop_distance_bound_mm(1)
