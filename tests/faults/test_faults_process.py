@@ -9,8 +9,9 @@ fault; a resync step is at most what v_max moves in one stream period).
 This machine is shared (2 cores, four engineers, a QEMU guest): a process
 stalled past the 50 ms watchdog stops the unit before the fault is injected,
 which is right but tests nothing. Such a run raises faultlab.Disturbed with
-the evidence, is retried (3 attempts), and after that the case is skipped as
-inconclusive with the evidence in the reason: never passed.
+the evidence and is retried (3 attempts); after that the case FAILS with the
+evidence: a case that could not be run is never passed nor skipped. The host
+and the bus run SCHED_FIFO where permitted, which makes this rare.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ def retried(rig, case):
     try:
         result, notes = fl.with_retries(rig, case)
     except fl.Disturbed as exc:
-        pytest.skip(f"inconclusive on this loaded machine after 3 attempts: {exc}")
+        pytest.fail(f"inconclusive after 3 attempts (the machine starved a process): {exc}")
     for n in notes:
         print("retried:", n)
     return result

@@ -409,14 +409,20 @@ class ProcessRig:
         self.bus = None
         self.sup = None
         self.ctl = None
+        self._fifo = None
 
     def __enter__(self) -> ProcessRig:
         import can
 
+        from turbot.realtime import fifo_while
         from turbot.simulation import SimulatedUnit, _sim_can
         from turbot.supervisor import Supervisor
 
         self.sim = SimulatedUnit(seed=self.seed).start()
+        # The host streams from this process: SCHED_FIFO like the CLI (the
+        # supervisor's threads started below inherit it).
+        self._fifo = fifo_while()
+        self._fifo.__enter__()
         self.bus = can.Bus(**self.sim.bus_kwargs())
         self.sup = Supervisor(self.bus, heartbeat_hz=self.heartbeat_hz).start()
         _sim_can()
@@ -450,6 +456,8 @@ class ProcessRig:
             self.sup.close()
         if self.bus is not None:
             self.bus.shutdown()
+        if self._fifo is not None:
+            self._fifo.__exit__(None, None, None)
         if self.sim is not None:
             self.sim.stop()
 
@@ -754,9 +762,14 @@ class ObservedRig(ProcessRig):
     def __enter__(self) -> ObservedRig:
         import can
 
+        from turbot.realtime import fifo_while
         from turbot.simulation import SimulatedUnit, _sim_can
 
         self.sim = SimulatedUnit(seed=self.seed).start()
+        # The observer must keep up with the telemetry: SCHED_FIFO like a host
+        # (its threads and the CLI hosts it starts inherit it).
+        self._fifo = fifo_while()
+        self._fifo.__enter__()
         self.bus = can.Bus(**self.sim.bus_kwargs())
         self.sup = observer_class()(self.bus, heartbeat_hz=0.0).start()
         _sim_can()
