@@ -441,18 +441,18 @@ uint16_t Plant::pot_raw(int joint) {
     default:
       break;
   }
-  // The pot reads the carriage (backbone side of the dead-zone): it is mounted
-  // on the carriage that clamps the backbone, so homing references the
-  // backbones themselves, whatever the nut's place inside the backlash.
+  // The pot reads the nut side of the dead-zone: it sits in the actuation
+  // module (seed 4.4.2.2), the backlash is downstream, in the transmission
+  // bridge (plant.h). Pot and encoder measure the same body.
   const double range = dbl(prof::kJoint[joint].pot_range_mm);
-  const double u = clampd(jt.c_mm / range + 0.5, 0.0, 1.0);
+  const double u = clampd(jt.x_mm / range + 0.5, 0.0, 1.0);
   const double lin = jt.pot_lin_mm[0] * std::sin(kPi * u) +
                      jt.pot_lin_mm[1] * std::sin(2 * kPi * u) +
                      jt.pot_lin_mm[2] * std::sin(3 * kPi * u);
   const double noise_lsb =
       jt.pot_noise_lsb * (jt.fault == PotFault::kNoisy ? 50.0 : 1.0) * gaussian();
   const double raw_f =
-      dbl(core::pot_mm_to_raw_unquantised(joint, static_cast<float>(jt.c_mm + lin))) + noise_lsb;
+      dbl(core::pot_mm_to_raw_unquantised(joint, static_cast<float>(jt.x_mm + lin))) + noise_lsb;
   const double raw = clampd(std::nearbyint(raw_f), 0.0, static_cast<double>(full));
   jt.last_raw = static_cast<uint16_t>(raw);
   return jt.last_raw;

@@ -6,19 +6,32 @@
 //
 //   duty -> H-bridge -> brushed DC motor (R, L, k_t = k_e, rotor J)
 //        -> gearhead (ratio, efficiency) -> lead screw (lead, efficiency)
-//        -> NUT (motor_side_mm; the encoder counts the motor shaft, Table B.2)
-//        -> backlash dead-zone of width backlash_mm (the transmission bridge)
-//        -> CARRIAGE = proximal end of the backbone (backbone_mm; the pot reads it)
+//        -> NUT (motor_side_mm; the encoder counts the motor shaft, Table B.2,
+//           and the pot reads the nut's carriage in the actuation module)
+//        -> backlash dead-zone of width backlash_mm (the transmission bridge
+//           and the detachable interface to the backbones)
+//        -> BACKBONE proximal end (backbone_mm, the truth of a joint)
 //        -> actuation line: axial stretch E A / L in series with the bridge and
 //           lumen compliance (softer in compression: pushed backbones snake)
 //        -> DISTAL backbone end at the segment (distal_mm), which sets the
 //           segment's true bending (true_configuration(), the "magnetic tracker").
 //
+// The pots are part of the actuation unit (seed 4.4.2.2, Fig. 4.10-d: in the
+// backbone actuation modules), the backbones attach through the detachable
+// actuation interface and the 3D-printed transmission bridge (seed 6.1.7: its
+// "flexibility" is the backlash): so pot and encoder see the same rigid body
+// and the bridge's play shows to neither, only to the tracker. Homing on the
+// pot therefore references the nut; where the backbone sits inside the play is
+// unknown until the first motion takes the slack up (the compensation's job).
+//
 // Friction: Coulomb + viscous at the nut (lead screw, guides; profile
-// coulomb/viscous_friction), Coulomb on the carriage (backbones sliding in the
-// cone and the stem, [backbone] line_friction_n): while the carriage is inside
-// the dead-zone it stays put unless the line force exceeds that friction, so
-// backlash shows on reversals near straight and is taken up under load.
+// coulomb/viscous_friction), Coulomb on the backbone's proximal end (sliding
+// in the cone and the stem, [backbone] line_friction_n): inside the dead-zone
+// it stays put unless the line force exceeds that friction. With the profile's
+// values the friction exceeds every bending load of the workspace, so a joint
+// loses half the play at every reversal, whatever the bend: the sgn(q_dot)
+// backlash of Eq. 5.10 (a load beyond the friction would hold the backbone on
+// one face of the play whatever the direction of motion).
 //
 // Elasticity (why kappa exists, seed 5.2.1): bending segment i by phi (= pi/2 -
 // theta) against its stiffness K_i(phi) = K_i (1 + stiffening phi^2) needs a
@@ -28,12 +41,13 @@
 // travel q_ij = d_ij (1 + rho_ij(phi, delta)) with d_ij the ideal Eq. 4.1 travel
 // and rho_ij = (2/3) K_i(phi) / (r^2 k_ij). Because rho differs per backbone and
 // grows with phi, the loss depends on theta AND delta: a 2-D kappa grid is needed.
-// elasticity_scale multiplies every rho (1 = seed-like losses, 0 = ideal Eq. 4.1).
-// Caution: the seed's uncalibrated errors (scale 1) need kappa = 4.2-12 r on
-// segment 1 and 1.8-3.8 r on segments 2/3 to be compensated, beyond the 4.7 mm
-// strokes and the kappa parameter range (<= 5 mm): calibrated, segment 1 then
-// reaches ~15 deg of bend. Calibrate-and-track runs over the whole pi/6..pi/2
-// workspace need scale <= 0.025 (uncalibrated mean error 3.6 / 1.1 / 1.2 deg).
+// elasticity_scale multiplies every rho (1 = the profile's losses, 0 = ideal
+// Eq. 4.1). The profile's [backbone] values make the loss moderate (kappa
+// needed 1.03-1.21 r over the pi/6..pi/2 grid) and put most of the seed's
+// uncalibrated error into the backlash (joint backlash_mm), which the
+// compensation removes at the cost of lambda of stroke: a calibrated unit
+// reaches the whole workspace inside its soft limits (K2's calibration
+// benchmark: nut travel 2.26 / 2.26 / 2.60 mm of 2.30 / 2.30 / 4.65 mm).
 //
 // The lead screws (70 % efficient) are back-drivable: with the bridge off, a
 // joint whose line force exceeds its friction creeps. Hold the joints powered
@@ -51,14 +65,15 @@ inline constexpr int kSegmentCount = 3;
 
 struct PlantOptions {
   uint64_t seed = 1;              // pot noise and encoder phase at power-up
-  float elasticity_scale = 1.0f;  // 1 = seed-like bending losses, 0 = ideal Eq. 4.1
-  bool backlash = true;           // false: carriage rigidly on the nut
+  float elasticity_scale = 1.0f;  // 1 = the profile's bending losses, 0 = ideal Eq. 4.1
+  bool backlash = true;           // false: backbone rigidly on the nut
   bool friction = true;           // false: no Coulomb/viscous friction anywhere
   // Where each joint's carriage (backbone_mm) sits at power-up; homing must
   // find it. Values beyond the stroke are placed at the hard stop.
   float initial_backbone_mm[kJointCount] = {};
-  // Nut minus carriage at power-up, within +-backlash/2 (0 = centred in the
-  // dead-zone). An encoder homed from the pot inherits this as its error.
+  // Nut minus backbone end at power-up, within +-backlash/2 (0 = centred in
+  // the dead-zone). The pot reads the nut: the backbone's place in the play is
+  // what homing cannot see (the first motion takes the slack up).
   float initial_gap_mm[kJointCount] = {};
   // Pot linearity error is a property of the part, not of the power-up: its
   // shape is fixed per joint and this selects another set of parts.
@@ -97,7 +112,7 @@ class Plant {
   uint16_t pot_raw(int joint);
 
   float motor_side_mm(int joint) const;  // nut, before the dead-zone
-  float backbone_mm(int joint) const;    // carriage = proximal backbone end (truth of a joint)
+  float backbone_mm(int joint) const;    // proximal backbone end, after the play (truth of a joint)
   float distal_mm(int joint) const;      // backbone end at the segment, after line deflection
   float velocity_mm_s(int joint) const;  // nut velocity
   float motor_current_a(int joint) const;

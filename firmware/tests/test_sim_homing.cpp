@@ -64,7 +64,9 @@ struct Rig {
     for (int j = 0; j < kJ; ++j) {
       if (out.set_offset[j]) {
         offset[j] = out.offset_mm[j];
-        offset_err_mm[j] = in.encoder_raw_mm[j] + offset[j] - plant.backbone_mm(j);
+        // The pot reads the nut (the bridge's play is downstream): so does
+        // the homed encoder.
+        offset_err_mm[j] = in.encoder_raw_mm[j] + offset[j] - plant.motor_side_mm(j);
         offset_seen[j] = true;
       }
       const auto& jp = prof::kJoint[j];
@@ -133,7 +135,7 @@ void test_clean() {
   double worst_err = 0.0, worst_final = 0.0;
   for (int j = 0; j < kJ; ++j) {
     CHECK(rig.offset_seen[j]);
-    // Homed = pot average = carriage + linearity error + averaged noise.
+    // Homed = pot average = nut + linearity error + averaged noise.
     CHECK(std::fabs(rig.offset_err_mm[j]) <= linearity_mm(j) + 0.001);
     worst_err = std::fmax(worst_err, std::fabs(rig.offset_err_mm[j]));
     if (j < 9) {

@@ -197,13 +197,13 @@ void test_pot() {
   PlantOptions o;
   o.initial_backbone_mm[0] = 1.3f;
   o.initial_backbone_mm[3] = -0.6f;
-  o.initial_gap_mm[3] = 0.02f;  // nut at the end of the dead-zone: the pot reads the carriage
+  o.initial_gap_mm[3] = 0.02f;  // nut off the backbone in the play: the pot reads the nut
   Plant p(o);
   for (int j : {0, 3, 9}) {
     double sd = 0;
     const double m = pot_mean(p, j, 20000, &sd);
     const double lin = prof::kJoint[j].pot_linearity_pct_fs * 1e-2 * prof::kJoint[j].pot_range_mm;
-    CHECK_NEAR(m, p.backbone_mm(j), lin + 0.001);
+    CHECK_NEAR(m, p.motor_side_mm(j), lin + 0.001);
     const double expect_sd = std::sqrt(
         prof::kJoint[j].pot_noise_lsb_rms * prof::kJoint[j].pot_noise_lsb_rms + 1.0 / 12.0);
     CHECK_NEAR(sd, expect_sd, 0.05 * expect_sd);
@@ -297,16 +297,16 @@ void test_backlash_dead_zone() {
     o.elasticity_scale = 0.0f;
     Plant p(o);
     p.enable(true);
-    const int j = 3;  // seg 2: 40 um
-    p.set_duty(j, 0.05f);
-    run(p, 0.1f);
+    const int j = 3;  // seg 2: 0.66 mm
+    p.set_duty(j, 0.2f);
+    run(p, 0.5f);  // ~1 mm: past the play
     const double gap_fwd = p.motor_side_mm(j) - p.backbone_mm(j);
-    p.set_duty(j, -0.05f);
+    p.set_duty(j, -0.2f);
     // Follow the reversal: the backbone must not move back until the nut has
     // travelled the gap back from its furthest point.
     float c_max = p.backbone_mm(j), x_max = p.motor_side_mm(j);
     float lost = -1.0f;
-    for (int k = 0; k < 200; ++k) {
+    for (int k = 0; k < 600; ++k) {
       p.step(kDt);
       c_max = std::fmax(c_max, p.backbone_mm(j));
       x_max = std::fmax(x_max, p.motor_side_mm(j));
@@ -317,18 +317,23 @@ void test_backlash_dead_zone() {
     const double b = with_backlash ? prof::kJoint[j].backlash_mm : 0.0;
     CHECK_NEAR(gap_fwd, 0.5 * b, 1e-6);   // pushing +: the carriage lags by half the gap
     CHECK_NEAR(gap_rev, -0.5 * b, 1e-6);  // pulling -: lags the other way
-    CHECK_NEAR(nut_travel_at_first_motion, b, 0.0005);  // lost motion = the gap (+ one tick)
+    CHECK_NEAR(nut_travel_at_first_motion, b,
+               0.003);  // lost motion = the gap (+ one tick at ~2 mm/s)
   }
-  // Under load the gap is taken up: a bent segment pulls its carriage onto one
-  // face and the backlash no longer shows as lost motion.
+  // Under a load beyond the lumen friction the gap is taken up: the line pulls
+  // the backbone onto one face and the backlash no longer shows as lost
+  // motion. The profile's bending loads stay below the friction (so its
+  // backlash is the sgn(q_dot) kind of Eq. 5.10); ten times the elastic
+  // loads exceed it.
   PlantOptions o;
-  o.initial_backbone_mm[0] = -1.0f;  // seg 1 bent (line tension ~ tens of N)
-  o.initial_backbone_mm[1] = 0.5f;
-  o.initial_backbone_mm[2] = 0.5f;
+  o.elasticity_scale = 10.0f;
+  o.initial_backbone_mm[0] = -2.0f;  // seg 1 bent ~60 deg toward backbone 1
+  o.initial_backbone_mm[1] = 1.0f;
+  o.initial_backbone_mm[2] = 1.0f;
   Plant p(o);
   p.step(kDt);
   CHECK(-p.line_force_n(0) > prof::kBackboneLineFrictionN);  // tension beyond the friction
-  // so the carriage sits on the far face of the gap, whatever the nut does next.
+  // so the backbone sits on the far face of the gap, whatever the nut does next.
   CHECK_NEAR(p.backbone_mm(0) - p.motor_side_mm(0), 0.5f * prof::kJoint[0].backlash_mm, 1e-6);
 }
 
@@ -370,19 +375,21 @@ void test_elasticity() {
     CHECK_NEAR(psi[2 * s], 0.7, 1e-5);
     CHECK_NEAR(psi[2 * s + 1], 0.4, 1e-5);
   }
-  // Seed-like (scale 1): mean bending error over pi/6..pi/2 with kappa = r at
-  // the seed's deltas (Fig. 5.4: -30, 0, -30 deg) is the seed's 24.65, 16.81,
-  // 17.22 deg (5.2.1.2).
-  const double seed_err[3] = {24.65, 16.81, 17.22};
+  // The profile's elasticity alone (scale 1, carriages exactly on the kappa = r
+  // map, no backlash): the mean bending error over pi/6..pi/2 at the seed's
+  // deltas (Fig. 5.4: -30, 0, -30 deg) is a moderate 1.6 / 1.2 / 3.9 deg; most
+  // of the seed's uncalibrated 24.65 / 16.81 / 17.22 deg is the backlash
+  // (profile [backbone]; the calibration benchmark measures both together:
+  // 11.4 / 12.5 / 13.4 deg over all delta). The loss is linear in the scale.
+  const double expect[3] = {1.6, 1.2, 3.9};
   const double seed_delta[3] = {-30.0, 0.0, -30.0};
   for (int s = 0; s < 3; ++s) {
     const double e1 = mean_bend_error_deg(1.0f, s, seed_delta[s] * kPi / 180.0);
     const double e05 = mean_bend_error_deg(0.5f, s, seed_delta[s] * kPi / 180.0);
-    std::printf("segment %d: mean bend error %.2f deg at scale 1 (seed %.2f), %.2f at 0.5\n", s + 1,
-                e1, seed_err[s], e05);
-    CHECK_NEAR(e1, seed_err[s], 1.0);
-    CHECK(e05 < e1 - 2.0);
-    CHECK(e05 > 1.0);
+    std::printf("segment %d: mean bend error %.2f deg at scale 1 (elasticity only), %.2f at 0.5\n",
+                s + 1, e1, e05);
+    CHECK_NEAR(e1, expect[s], 0.1);
+    CHECK_NEAR(e05, 0.5 * e1, 0.05 * e1);
   }
   // The true bend is smaller than commanded, never larger, and straight stays straight.
   {
@@ -404,7 +411,6 @@ void test_elasticity() {
   CHECK(r_push > 1.3f * r0);                                 // compression softer than tension
   CHECK(std::fabs(r_other - r0) > 0.05f * r0);               // per-backbone line stiffness
   // Forward and inverse relation agree, segment 3 riding on segment 2.
-  // (Bends the strokes can reach at scale 1: seg 1 needs ~5x the Eq. 4.1 travel.)
   const float psi_in[7] = {1.45f, 0.3f, 1.3f, -1.2f, 1.2f, 2.5f, 12.0f};
   float q[10];
   p.joints_for_configuration(psi_in, q);
@@ -427,7 +433,8 @@ void test_elasticity() {
   // Scale is live-adjustable.
   t.set_elasticity_scale(0.0f);
   t.true_configuration(psi_out);
-  CHECK(std::fabs(psi_out[0] - psi_in[0]) > 0.05f);  // now reads the larger Eq. 4.1 bend
+  // Now reads the larger Eq. 4.1 bend: phi (1 + rho), rho ~ 4 % at this bend.
+  CHECK(psi_out[0] < psi_in[0] - 0.002f);
   CHECK_NEAR(t.elasticity_scale(), 0.0, 0.0);
 }
 

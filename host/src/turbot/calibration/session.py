@@ -1,0 +1,234 @@
+"""The calibration procedures end to end, on any unit port and tracker.
+
+Each procedure: checks the unit (homed, READY or ENABLED, the robot out of the
+sheath), backs up the parameters it may change *before* changing anything,
+runs, and writes only when everything succeeded. On any failure the unit's
+parameters are left (or put back) as they were and the robot is brought back
+to straight and READY when the unit still allows it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from turbot.calibration import backlash as bl
+from turbot.calibration import evaluate as ev
+from turbot.calibration import kappa as kp
+from turbot.calibration import params_io
+from turbot.calibration.compensator import MODE_OFF, BacklashParams
+from turbot.calibration.jointmap import HALF_PI
+from turbot.calibration.motion import Motion, MotionLimits
+from turbot.calibration.port import UnitPort
+from turbot.calibration.tracker import Tracker, validate
+from turbot.exitcodes import ExitCode, UserError
+from turbot.profile import INSERTION_JOINT
+from turbot.supervisor import UnitFault
+
+Progress = Callable[[float, str], None]
+
+
+def open_motion(port: UnitPort, tracker: Tracker, limits: MotionLimits | None = None) -> Motion:
+    """Read what the planner needs from the unit and check it can be calibrated."""
+    state = port.state()
+    if state not in ("READY", "ENABLED"):
+        raise UnitFault(f"the unit is {state}: home it first (`turbot home`)")
+    # Reading ~500 parameters takes longer than the setpoint watchdog: READY
+    # holds by itself.
+    port.ensure_ready()
+    grids = [params_io.read_grid(port, s) for s in range(3)]
+    backlash = [params_io.read_backlash(port, j) for j in range(10)]
+    q_ins = float(port.joint_positions_mm()[INSERTION_JOINT])
+    if not math.isfinite(q_ins) or q_ins < 0.0:
+        raise UserError(
+            f"the insertion stage is at {q_ins:.3f} mm: calibrate with every segment out of "
+            "the sheath (q_ins >= 0; `turbot jog` the insertion first)",
+            ExitCode.USAGE,
+        )
+    lim = limits or MotionLimits()
+    # The tracker must be there before anything moves.
+    validate(tracker.read(), port.now_s(), lim.tracker)
+    motion = Motion(port, tracker, grids, backlash, q_ins, lim)
+    return motion
+
+
+def _coupled(segments: Sequence[int]) -> list[int]:
+    """The segments to straighten (slack taken up) before measuring these:
+    themselves, and segment 2 under segment 3 (its backbones run through it)."""
+    out = set(segments)
+    if 2 in out:
+        out.add(1)
+    return sorted(out)
+
+
+def _park(motion: Motion) -> None:
+    """Best effort after a failure (never raises): every segment straightened
+    with its slack taken up (so every compensation transition is over before
+    parameters are put back), then READY."""
+    with contextlib.suppress(Exception):
+        if motion.port.state() == "ENABLED":
+            for s in range(3):
+                motion.straighten(s)
+    with contextlib.suppress(Exception):
+        motion.port.ensure_ready()
+
+
+# ----------------------------------------------------------------------- kappa --
+
+
+@dataclass
+class KappaOutcome:
+    segments: list[kp.SegmentKappa]
+    backup_path: Path
+    written: int
+    saved: bool
+
+
+def calibrate_kappa(
+    port: UnitPort,
+    tracker: Tracker,
+    cfg: kp.KappaConfig,
+    backup_path: str | Path,
+    progress: Progress | None = None,
+    limits: MotionLimits | None = None,
+    save: bool = True,
+) -> KappaOutcome:
+    motion = open_motion(port, tracker, limits)
+    names = [n for s in cfg.segments for n in params_io.kappa_names(s)]
+    backup = params_io.read_values(port, names)
+    params_io.save_backup(backup_path, backup)
+    try:
+        port.ensure_enabled()
+        for s in _coupled(cfg.segments):
+            motion.straighten(s)
+        results = kp.run(motion, cfg, progress)
+        straight = motion.psi.copy()
+        straight[0:6:2] = HALF_PI
+        motion.move_to(straight)
+    except BaseException:
+        _park(motion)
+        raise
+    port.ensure_ready()
+    written = 0
+    try:
+        for r in results:
+            params_io.write_kappa(port, r.segment, r.firmware_mm)
+            written += r.firmware_mm.size
+        if save:
+            port.save_params()
+    except BaseException:
+        # A write that fails half-way must not leave a mixed grid in force.
+        with contextlib.suppress(Exception):
+            params_io.restore(port, backup, save=False)
+        raise
+    return KappaOutcome(results, Path(backup_path), written, save)
+
+
+# -------------------------------------------------------------------- backlash --
+
+
+@dataclass
+class BacklashOutcome:
+    segments: list[bl.SegmentFit]
+    written: dict[int, BacklashParams]
+    backup_path: Path
+    saved: bool
+
+    def fit_residual_um(self) -> float:
+        res = [s.residual_um_rms for s in self.segments]
+        return float(np.sqrt(np.mean(np.square(res)))) if res else math.nan
+
+
+def calibrate_backlash(
+    port: UnitPort,
+    tracker: Tracker,
+    cfg: bl.BacklashConfig,
+    backup_path: str | Path,
+    progress: Progress | None = None,
+    limits: MotionLimits | None = None,
+    save: bool = False,
+) -> BacklashOutcome:
+    motion = open_motion(port, tracker, limits)
+    joints = [j for s in cfg.segments for j in range(3 * s, 3 * s + 3)]
+    old = {j: motion.backlash[j] for j in joints}
+    backup = params_io.read_values(port, [n for j in joints for n in params_io.backlash_names(j)])
+    params_io.save_backup(backup_path, backup)
+    changed = False
+    fits: list[bl.SegmentFit] = []
+    written: dict[int, BacklashParams] = {}
+    try:
+        # Segment by segment, each compensated before the next is identified:
+        # segment 3's backbones run through segment 2, so segment 2 must truly
+        # be straight (its slack taken up by its compensation) while segment 3
+        # is measured.
+        for n, seg in enumerate(cfg.segments):
+            port.ensure_ready()
+            for j in range(3 * seg, 3 * seg + 3):
+                if motion.backlash[j].mode != MODE_OFF:
+                    changed = True
+                    params_io.write_backlash(port, j, replace(motion.backlash[j], mode=MODE_OFF))
+                    motion.backlash[j] = params_io.read_backlash(port, j)
+            port.ensure_enabled()
+            if progress is not None:
+                progress(n / len(cfg.segments), f"segment {seg + 1}: reversals")
+            f = bl.identify(motion, seg, cfg)
+            fits.append(f)
+            port.ensure_ready()
+            for jf in f.joints:
+                p = jf.params(cfg.mode)
+                changed = True
+                params_io.write_backlash(port, jf.joint, p)
+                motion.backlash[jf.joint] = p
+                written[jf.joint] = p
+                motion.forget_history(jf.joint)
+            port.ensure_enabled()
+            motion.straighten(seg)
+        if progress is not None:
+            progress(1.0, "done")
+        port.ensure_ready()
+        if save:
+            port.save_params()
+    except BaseException:
+        _park(motion)
+        if changed:
+            with contextlib.suppress(Exception):
+                port.ensure_ready()
+                for j in joints:
+                    params_io.write_backlash(port, j, old[j])
+        raise
+    return BacklashOutcome(fits, written, Path(backup_path), save)
+
+
+# -------------------------------------------------------------------- evaluate --
+
+
+def evaluate(
+    port: UnitPort,
+    tracker: Tracker,
+    segments: Sequence[int],
+    thetas_deg: Sequence[float],
+    deltas_deg: Sequence[float],
+    progress: Progress | None = None,
+    limits: MotionLimits | None = None,
+) -> list[ev.SegmentErrors]:
+    motion = open_motion(port, tracker, limits)
+    try:
+        port.ensure_enabled()
+        for s in _coupled(segments):
+            motion.straighten(s)
+        out = ev.measure(motion, segments, thetas_deg, deltas_deg, progress)
+    except BaseException:
+        _park(motion)
+        raise
+    _park(motion)
+    return out
+
+
+def restore(port: UnitPort, path: str | Path) -> int:
+    values = params_io.load_backup(path)
+    return params_io.restore(port, values, save=True)

@@ -1,0 +1,54 @@
+"""The host's copy of the unit's backlash compensation matches the firmware tick for tick."""
+
+from __future__ import annotations
+
+import calib_support as cs
+import pytest
+from turbot.calibration import params_io
+from turbot.calibration.compensator import MODE_SIGN, MODE_SMOOTH, BacklashParams, Compensator
+
+JOINT = 3
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        BacklashParams(MODE_SMOOTH, 0.12, 0.08, 20.0, 20.0, 30.0, 30.0),
+        BacklashParams(MODE_SMOOTH, 0.10, 0.10, 40.0, 15.0, 15.0, 40.0),  # a1 != a2: the 1 mm term
+        BacklashParams(MODE_SIGN, 0.02, 0.03),
+    ],
+    ids=["smooth", "smooth_unequal", "sign"],
+)
+def test_replica_follows_the_firmware(params) -> None:
+    u = cs.homed_unit(seed=6)
+    port, _ = cs.port_and_tracker(u)
+    params_io.write_backlash(port, JOINT, params)
+    port.ensure_enabled()
+    u.heartbeat_period_ticks = 100
+
+    def jog(target: float, ticks: int, replica: Compensator | None) -> float:
+        u.send("JOINT_SETPOINT", joint_index=JOINT, target_mm=target, speed_limit_mm_s=0.2)
+        worst = 0.0
+        for _ in range(ticks):
+            u.step(1, chunk=1)
+            s, v = u.setpoint_mm(JOINT), u.setpoint_velocity_mm_s(JOINT)
+            if replica is not None:
+                off = replica.update(params, s, v)
+                worst = max(worst, abs(off - (u.command_mm(JOINT) - s)))
+        return worst
+
+    jog(0.3, 2500, None)  # take the slack up one way: the history is now known
+    s = u.setpoint_mm(JOINT)
+    rep = Compensator(
+        direction=1,
+        reversal_mm=s - 10.0,
+        offset_at_reversal_mm=0.0,
+        previous_s_mm=s,
+        primed=True,
+        offset_mm=u.command_mm(JOINT) - s,
+    )
+    worst = max(jog(-0.2, 3500, rep), jog(0.25, 3500, rep), jog(-0.35, 3500, rep))
+    assert worst < 2e-6  # float32 in the unit, float64 here
+    assert rep.direction == -1  # the last jog went back...
+    assert rep.offset_mm == pytest.approx(-params.lambda_neg_mm, abs=2e-4)  # ...and is taken up
+    assert u.state == "ENABLED"
