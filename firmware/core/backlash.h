@@ -35,6 +35,8 @@
 
 #include <cstdint>
 
+#include "core/shaping.h"
+
 namespace turbot::core {
 
 enum class BacklashMode : uint8_t { kOff = 0, kSign = 1, kSmooth = 2 };
@@ -69,6 +71,43 @@ class BacklashCompensator {
   float previous_s_mm_ = 0.0f;
   bool primed_ = false;
   float offset_mm_ = 0.0f;
+};
+
+// The offset as it reaches the command: the model's offset (above) changes by
+// up to lambda+ + lambda- at a reversal (a step with the sign model, ~1/a mm
+// of travel with the smooth one), and a step in the commanded nut position is
+// a velocity the drive cannot make: OVERSPEED (1.5 x max speed) or
+// FOLLOWING_ERROR trips, or at best a PID kick. So the applied offset follows
+// the model's through a second-order limiter (the joint's SetpointShaper
+// logic: trapezoid, lands exactly, never overshoots a fixed target, so the
+// nut makes no reversal of its own at the end of a take-up) with
+//  - speed max(max_speed - |s_dot|, kBacklashSlewFloor x max_speed): what the
+//    shaped motion leaves unused under the joint's speed limit. At a reversal
+//    s_dot passes through zero, so the offset gets (nearly) the whole speed
+//    limit just when it is needed, and the nut's commanded speed |s_dot| +
+//    rate stays at the limit, which every drive makes (free speeds 5.2 / 9.8 /
+//    9.8 mm/s vs 4.7 / 4.7 / 9.4): no saturation, no trip. The floor keeps the
+//    offset moving in a cruise at full speed (the nut then asks for at most
+//    1.1 x the limit, under the 1.5 x OVERSPEED trip);
+//  - the joint's acceleration limit: a velocity step of the command would
+//    make the PI loop overshoot in speed and in position at both ends of the
+//    take-up (measured: 1.3 x vmax and ~20 um on segment 2).
+// A take-up from rest of 0.66 mm (segment 2) then lasts ~0.22 s, 0.80 mm on
+// segment 3 ~0.18 s; the backbone lags its target by the part of lambda not
+// yet applied, never more.
+inline constexpr float kBacklashSlewFloor = 0.1f;
+
+class BacklashSlew {
+ public:
+  void reset() { shaper_.reset(0.0f); }
+  // One tick toward target_mm (the model's offset); returns the applied offset.
+  float update(float target_mm, float s_dot_mm_s, float max_speed_mm_s, float max_accel_mm_s2,
+               float dt_s);
+  float applied_mm() const { return shaper_.position_mm(); }
+  float rate_mm_s() const { return shaper_.velocity_mm_s(); }
+
+ private:
+  SetpointShaper shaper_;
 };
 
 }  // namespace turbot::core

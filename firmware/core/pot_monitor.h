@@ -5,8 +5,9 @@
 // |pot - encoder| above the joint's profile pot_encoder_trip_mm for longer
 // than homing.pot_encoder_trip_latency_ms trips POT_ENCODER_MISMATCH. The
 // latency ignores single-sample spikes; the distance sits above the honest
-// differences (backbone pots: noise 4.5 um rms, linearity <= 12 um, backlash
-// <= 40 um between nut and carriage -> 0.1 mm; the 130 mm insertion pot has
+// differences (backbone pots: noise 4.5 um rms, linearity <= 12 um; pot and
+// encoder both read the nut, the bridge's play is downstream -> 0.1 mm; the
+// 130 mm insertion pot has
 // 130 um of linearity error alone -> 0.5 mm) and below what a homing error of
 // consequence would be.
 #pragma once

@@ -71,8 +71,8 @@ inline constexpr float kEffortLimitTripS = 0.300f;
 // than the profile speed; 1.5x is a runaway, not an overshoot).
 inline constexpr float kOverspeedFactor = 1.5f;
 inline constexpr float kOverspeedLatencyS = 0.010f;
-// The homed position beyond the stroke end (+ the backlash offset the
-// compensation legitimately adds on the nut side) for this long.
+// The homed nut position beyond the stroke end (the hard stop) for this long
+// (the compensation's offset is inside the soft limit, Unit::target_limit_mm).
 inline constexpr float kTravelLatencyS = 0.010f;
 
 struct TripInputs {

@@ -95,6 +95,12 @@ float Unit::soft_limit_mm(int joint) {
   return 0.5f * profile::kJoint[joint].stroke_mm - profile::kJoint[joint].soft_limit_margin_mm;
 }
 
+float Unit::target_limit_mm(int joint, int direction) const {
+  const BacklashParams& p = joints_[joint].backlash_params;
+  if (p.mode == BacklashMode::kOff) return soft_limit_mm(joint);
+  return soft_limit_mm(joint) - (direction > 0 ? p.lambda_pos_mm : p.lambda_neg_mm);
+}
+
 float Unit::seconds_since(uint64_t since_us) const {
   return static_cast<float>(now_us_ - since_us) * 1e-6f;
 }
@@ -201,15 +207,20 @@ void Unit::apply_offset(int joint, float offset_mm) {
 
 void Unit::run_pot_monitor() {
   // dVRK-style continuous check once homed (homing runs its own checks while
-  // it re-defines the offsets). The pot reads the carriage, the encoder the
-  // nut: compare the pot with the nut minus the modelled backlash offset.
+  // it re-defines the offsets). Pot and encoder both measure the nut (the pot
+  // sits on the nut's carriage in the actuation module, seed 4.4.2.2; the
+  // bridge's play is downstream of both), so the pot is compared with the
+  // homed encoder as it is: the backlash compensation moves the nut, and both
+  // sensors see that motion alike. (Subtracting the compensation's offset
+  // would trip on every take-up of a lambda above the trip distance, and hide
+  // a real disagreement of the same size.)
   if (state_ == NodeState::kHoming || state_ == NodeState::kBoot) return;
   const uint16_t homed = homing_.homed_mask();
   for (int j = 0; j < kJoints; ++j) {
     if (((homed >> j) & 1u) == 0u) continue;
     const JointLoop& jl = joints_[j];
     const float pot_mm = pot_raw_to_mm(j, jl.pot_raw);
-    const float encoder_mm = jl.measured_mm - jl.backlash.offset_mm();
+    const float encoder_mm = jl.measured_mm;
     const uint8_t c = pot_monitor_.tick(j, pot_mm, encoder_mm, kTickS);
     if (c != 0) {
       raise_fault(c, static_cast<uint8_t>(j), pot_monitor_.error_mm(j));
@@ -231,6 +242,7 @@ void Unit::run_joints() {
       jl.pid.reset(jl.measured_mm);
       jl.hold_mm = jl.measured_mm;
       jl.command_mm = jl.measured_mm;
+      jl.backlash_slew.reset();
       jl.out = PidOutput{};
       jl.speed_limited = false;
       hal_.motors->set_duty(j, 0.0f);
@@ -240,8 +252,8 @@ void Unit::run_joints() {
     float target_velocity = 0.0f;
     ShapingLimits lim = jl.limits;
     if (((homed >> j) & 1u) != 0u) {
-      lim.min_mm = -soft_limit_mm(j);
-      lim.max_mm = soft_limit_mm(j);
+      lim.min_mm = -target_limit_mm(j, -1);
+      lim.max_mm = target_limit_mm(j, +1);
     }
     switch (jl.source) {
       case SetpointSource::kHold:
@@ -263,9 +275,22 @@ void Unit::run_joints() {
     jl.speed_limited = jl.source == SetpointSource::kStream && jl.shaper.speed_limited();
     const float s = jl.shaper.position_mm();
     const float s_dot = jl.shaper.velocity_mm_s();
-    const float backlash = jl.backlash.update(jl.backlash_params, s, s_dot);
+    // No compensation while homing: homing's moves and checks are made on the
+    // nut (pot and encoder), and its offsets redefine the coordinates the
+    // direction history was taken in (apply_offset resets the model). The
+    // applied offset slews back to zero if homing starts with one in force.
+    float model_offset_mm = 0.0f;
+    if (state_ == NodeState::kHoming) {
+      jl.backlash.reset();
+    } else {
+      model_offset_mm = jl.backlash.update(jl.backlash_params, s, s_dot);
+    }
+    const float backlash = jl.backlash_slew.update(model_offset_mm, s_dot, jl.limits.max_speed_mm_s,
+                                                   jl.limits.max_accel_mm_s2, kTickS);
     jl.command_mm = s + backlash;
-    jl.out = jl.pid.update(jl.gains, jl.command_mm, s_dot, jl.measured_mm, kTickS);
+    // The nut's commanded velocity includes the offset's slew.
+    jl.out = jl.pid.update(jl.gains, jl.command_mm, s_dot + jl.backlash_slew.rate_mm_s(),
+                           jl.measured_mm, kTickS);
     hal_.motors->set_duty(j, jl.out.duty);
 
     TripInputs trip;
@@ -275,9 +300,10 @@ void Unit::run_joints() {
     trip.effort_limited = jl.out.effort_limited;
     trip.check_travel = supervise_travel && ((homed >> j) & 1u) != 0u;
     trip.position_mm = jl.measured_mm;
-    trip.travel_limit_mm =
-        0.5f * profile::kJoint[j].stroke_mm +
-        std::fmax(jl.backlash_params.lambda_pos_mm, jl.backlash_params.lambda_neg_mm);
+    // The homed nut beyond the stroke end (its hard stop): the nut is
+    // commanded inside its soft limit whatever the compensation (see
+    // target_limit_mm), so this is a wrong homing offset or a lost count.
+    trip.travel_limit_mm = 0.5f * profile::kJoint[j].stroke_mm;
     trip.velocity_mm_s = jl.pid.velocity_mm_s();
     trip.overspeed_mm_s = kOverspeedFactor * profile::kJoint[j].max_speed_mm_s;
     float value = 0.0f;
@@ -327,6 +353,7 @@ void Unit::set_power(bool on) {
     jl.shaper.reset(jl.measured_mm);
     jl.pid.reset(jl.measured_mm);
     jl.backlash.reset();
+    jl.backlash_slew.reset();
     jl.trips.reset();
     jl.hold_mm = jl.measured_mm;
     jl.command_mm = jl.measured_mm;

@@ -121,17 +121,24 @@ class Unit {
   // Shaped setpoint (before backlash compensation) and its velocity.
   float setpoint_mm(int joint) const { return joints_[joint].shaper.position_mm(); }
   float setpoint_velocity_mm_s(int joint) const { return joints_[joint].shaper.velocity_mm_s(); }
-  // What the PID tracks: setpoint + backlash offset.
+  // What the PID tracks: setpoint + backlash offset (as applied, slewed).
   float command_mm(int joint) const { return joints_[joint].command_mm; }
-  float backlash_offset_mm(int joint) const { return joints_[joint].backlash.offset_mm(); }
+  float backlash_offset_mm(int joint) const { return joints_[joint].backlash_slew.applied_mm(); }
+  // The model's offset (Eq. 5.10 / 8.64), which the applied one slews toward.
+  float backlash_model_offset_mm(int joint) const { return joints_[joint].backlash.offset_mm(); }
   float effort_pct(int joint) const { return joints_[joint].out.effort_pct; }
   bool effort_limited(int joint) const { return joints_[joint].out.effort_limited; }
   bool speed_limited(int joint) const { return joints_[joint].speed_limited; }
   bool target_reached(int joint) const;
   float homing_offset_mm(int joint) const { return joints_[joint].offset_mm; }
   SetpointSource source(int joint) const { return joints_[joint].source; }
-  // Soft limit of a joint: |q| <= this (profile stroke / 2 - margin).
+  // Soft limit of a joint's nut: |q| <= this (profile stroke / 2 - margin).
   static float soft_limit_mm(int joint);
+  // Limit of the commanded (backbone) position of a joint on the side
+  // `direction` (+1 / -1), as a magnitude: the soft limit less the offset the
+  // backlash compensation adds on that side (lambda+ forward, lambda- back),
+  // so the nut stays inside its soft limit and off the hard stop.
+  float target_limit_mm(int joint, int direction) const;
   const FaultLatch& faults() const { return faults_; }
   const RxStats& rx_stats() const { return rx_; }
   const Homing& homing() const { return homing_; }
@@ -152,6 +159,7 @@ class Unit {
     Pid pid;
     SetpointShaper shaper;
     BacklashCompensator backlash;
+    BacklashSlew backlash_slew;
     JointTrips trips;
     // Parameter caches (refreshed on every write of that joint's parameters).
     PidGains gains;

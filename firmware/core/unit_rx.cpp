@@ -268,7 +268,7 @@ void Unit::on_joint_setpoint(const hal::CanFrame& f) {
   const float target = turbot_can_joint_setpoint_target_mm_decode(msg.target_mm);
   const float speed = turbot_can_joint_setpoint_speed_limit_mm_s_decode(msg.speed_limit_mm_s);
   JointLoop& jl = joints_[joint];
-  if (!(std::fabs(target) <= soft_limit_mm(joint))) {
+  if (!(target <= target_limit_mm(joint, +1) && target >= -target_limit_mm(joint, -1))) {
     ++rx_.refused;
     refuse(f, code::kSoftLimit, joint);
     return;
@@ -500,7 +500,8 @@ void Unit::on_config_commit(const hal::CanFrame& f) {
   // on the limit and JOINT_STATUS reports soft_limit_active; beyond, refused.
   const JointVector q = map_.map(psi);
   for (int j = 0; j < kJoints; ++j) {
-    if (!(std::fabs(q[j]) <= soft_limit_mm(j) + kSoftLimitBandMm)) {
+    if (!(q[j] <= target_limit_mm(j, +1) + kSoftLimitBandMm &&
+          q[j] >= -(target_limit_mm(j, -1) + kSoftLimitBandMm))) {
       return refuse_group(code::kSoftLimit, static_cast<uint8_t>(j));
     }
   }

@@ -105,15 +105,16 @@ void Unit::send_joint_status(int j) {
 }
 
 void Unit::send_config_status(int s) {
-  // Estimated from the measured joints minus the modelled backlash (the
-  // backbone side), segment by segment (segment 3 after segment 2).
+  // Estimated from the measured joints (the nut) minus the backlash offset in
+  // force (the backbone side, once the slack is taken up), segment by segment
+  // (segment 3 after segment 2).
   Eigen::Vector3f q;
   for (int k = 0; k < 3; ++k) {
     const JointLoop& jl = joints_[3 * s + k];
-    q[k] = jl.measured_mm - jl.backlash.offset_mm();
+    q[k] = jl.measured_mm - jl.backlash_slew.applied_mm();
     if (s == 2) {
       const JointLoop& j2 = joints_[3 + k];
-      q[k] -= j2.measured_mm - j2.backlash.offset_mm();
+      q[k] -= j2.measured_mm - j2.backlash_slew.applied_mm();
     }
   }
   estimate_[s] = estimator_.estimate_segment(map_.kappa(s), q, estimate_[s]);

@@ -1,6 +1,7 @@
 // Backlash compensation: sign model (Eq. 5.10) and smooth model (Eq. 8.64,
 // our continuous reading) at reversals.
 #include <cmath>
+#include <initializer_list>
 
 #include "check.h"
 #include "core/backlash.h"
@@ -8,6 +9,8 @@
 using turbot::core::BacklashCompensator;
 using turbot::core::BacklashMode;
 using turbot::core::BacklashParams;
+using turbot::core::BacklashSlew;
+using turbot::core::kBacklashSlewFloor;
 
 namespace {
 
@@ -124,6 +127,72 @@ void test_mode_switch_at_run_time() {
   CHECK_NEAR(b.update(p, -0.2f, -1.0f), -0.030f, 0.0f);
 }
 
+void test_slew_at_rest_is_a_trapezoid_at_the_limits() {
+  // A sign-model step of 0.6 mm (lambda+ + lambda- of a seed-like joint) at
+  // rest, segment 2/3 limits: the applied offset moves at the speed limit at
+  // most, changes speed by max_accel dt at most (the landing may brake one
+  // extra a dt, shaping.h), is monotone, and lands exactly on the model's value.
+  BacklashSlew slew;
+  const float dt = 0.001f;
+  const float vmax = 4.7f;
+  const float accel = 50.0f;
+  float previous = 0.0f;
+  float previous_rate = 0.0f;
+  int ticks = 0;
+  bool monotone = true;
+  bool speed_ok = true;
+  bool accel_ok = true;
+  while (slew.applied_mm() != 0.6f && ticks < 1000) {
+    const float a = slew.update(0.6f, 0.0f, vmax, accel, dt);
+    monotone = monotone && a >= previous && a <= 0.6f;
+    speed_ok = speed_ok && a - previous <= vmax * dt * 1.0001f;
+    accel_ok = accel_ok && std::fabs(slew.rate_mm_s() - previous_rate) <= 2.0f * accel * dt + 1e-4f;
+    previous = a;
+    previous_rate = slew.rate_mm_s();
+    ++ticks;
+  }
+  CHECK(monotone);
+  CHECK(speed_ok);
+  CHECK(accel_ok);
+  CHECK_NEAR(slew.applied_mm(), 0.6f, 0.0f);
+  // Trapezoid: v/a + d/v = 94 + 128 ms (discrete: a few ticks more).
+  CHECK(ticks >= 220 && ticks <= 226);
+  slew.update(0.6f, 0.0f, vmax, accel, dt);
+  CHECK_NEAR(slew.rate_mm_s(), 0.0f, 0.0f);  // arrived: no feedforward left
+  // A reversal to -lambda-: the first tick moves a dt^2 the other way.
+  const float a = slew.update(-0.3f, 0.0f, vmax, accel, dt);
+  CHECK_NEAR(a, 0.6f - accel * dt * dt, 1e-6f);
+  CHECK_NEAR(slew.rate_mm_s(), -accel * dt, 1e-4f);
+}
+
+void test_slew_shares_the_speed_limit_with_the_motion() {
+  // The commanded motion's speed comes first: the offset gets what is left
+  // under the limit, so |s_dot| + |rate| <= vmax while there is headroom
+  // (a huge acceleration limit shows the speed bound in one tick)...
+  const float dt = 0.001f;
+  const float vmax = 9.4f;
+  for (float s_dot : {0.0f, 2.0f, -5.0f, 8.0f}) {
+    BacklashSlew slew;
+    slew.update(1.0f, s_dot, vmax, 1e6f, dt);
+    CHECK_NEAR(slew.rate_mm_s(), vmax - std::fabs(s_dot), 1e-3f);
+    CHECK(std::fabs(s_dot) + slew.rate_mm_s() <= vmax * 1.0001f);
+  }
+  // ...and at least the floor in a cruise at (or above) the limit, so the
+  // compensation completes even then; the nut asks for 1.1 x vmax at most,
+  // under the 1.5 x overspeed trip.
+  for (float s_dot : {9.4f, -9.4f, 12.0f}) {
+    BacklashSlew slew;
+    slew.update(-1.0f, s_dot, vmax, 1e6f, dt);
+    CHECK_NEAR(slew.rate_mm_s(), -kBacklashSlewFloor * vmax, 1e-3f);
+  }
+  // reset() drops the applied offset (drives re-powered at the measurement).
+  BacklashSlew slew;
+  slew.update(1.0f, 0.0f, vmax, 100.0f, dt);
+  slew.reset();
+  CHECK_NEAR(slew.applied_mm(), 0.0f, 0.0f);
+  CHECK_NEAR(slew.rate_mm_s(), 0.0f, 0.0f);
+}
+
 }  // namespace
 
 int main() {
@@ -131,5 +200,7 @@ int main() {
   test_smooth_model_first_motion_is_eq864();
   test_smooth_model_reversal();
   test_mode_switch_at_run_time();
+  test_slew_at_rest_is_a_trapezoid_at_the_limits();
+  test_slew_shares_the_speed_limit_with_the_motion();
   return check::finish("test_core_backlash");
 }
