@@ -8,6 +8,10 @@ namespace {
 // Commanded velocities below this are "at rest" (the shaper's velocity is
 // exact, so this only has to reject float dust).
 constexpr float kRestVelocityMmS = 1e-6f;
+// Position steps below this are float rounding, not motion: 1 nm is 4 ulp at
+// the 2.35 mm stroke end, and a real reversal's first tick moves a dt^2 / 2 =
+// 25 nm at 50 mm/s^2 (and crosses 1 nm within two ticks at 1 mm/s^2).
+constexpr float kReversalDustMm = 1e-6f;
 
 // e^{-x} for the transition terms; beyond x = 20 it is below 2e-9 (far under
 // a float ulp of any offset here), so the transcendental is skipped: after a
@@ -26,9 +30,15 @@ void BacklashCompensator::reset() {
 }
 
 float BacklashCompensator::update(const BacklashParams& p, float s_mm, float s_dot_mm_s) {
+  // A direction of motion needs the commanded position to move that way by
+  // more than float dust too: the shaper's landing can pass the target by one
+  // ulp and step back (measured at the end of a 0.85 mm jog at 2 mm/s:
+  // +6e-8 mm, then -6e-8 mm at -6e-5 mm/s). Read as a reversal, that dust
+  // would move the nut by lambda+ + lambda- after the motion has ended.
+  const float ds_mm = primed_ ? s_mm - previous_s_mm_ : 0.0f;
   int8_t moving = 0;
-  if (s_dot_mm_s > kRestVelocityMmS) moving = 1;
-  if (s_dot_mm_s < -kRestVelocityMmS) moving = -1;
+  if (s_dot_mm_s > kRestVelocityMmS && (!primed_ || ds_mm > kReversalDustMm)) moving = 1;
+  if (s_dot_mm_s < -kRestVelocityMmS && (!primed_ || ds_mm < -kReversalDustMm)) moving = -1;
   if (moving != 0 && moving != direction_) {
     // A reversal (or the first motion): the transition starts here, from the
     // offset in force right now.

@@ -104,7 +104,7 @@ void test_smooth_model_reversal() {
   c.update(p, 0.0f, 1.0f);
   const float mid = c.update(p, 0.002f, 1.0f);  // partway to +lambda+
   CHECK(mid > 0.0f && mid < 0.020f);
-  const float after = c.update(p, 0.002f - 1e-6f, -1.0f);
+  const float after = c.update(p, 0.002f - 2e-6f, -1.0f);  // 2 nm back: motion
   CHECK(std::fabs(after - mid) < 1e-4f);
 
   // The sign model at the same reversal jumps by the full span.
@@ -112,8 +112,24 @@ void test_smooth_model_reversal() {
   const BacklashParams ps = params(BacklashMode::kSign);
   d.update(ps, 0.0f, 1.0f);
   const float sign_before = d.update(ps, 0.1f, 1.0f);
-  const float sign_after = d.update(ps, 0.1f - 1e-6f, -1.0f);
+  const float sign_after = d.update(ps, 0.1f - 1e-5f, -1.0f);  // 10 nm back: motion
   CHECK_NEAR(sign_before - sign_after, span, 1e-7f);
+}
+
+void test_landing_dust_is_no_reversal() {
+  // The shaper may pass the target by one ulp and step back on its landing
+  // ticks (+6e-8 mm then -6e-8 mm at -6e-5 mm/s, measured): no reversal.
+  BacklashCompensator b;
+  const BacklashParams p = params(BacklashMode::kSign);
+  b.update(p, 0.80f, 1.0f);
+  b.update(p, 0.8499999642f, 0.05f);
+  b.update(p, 0.8500000238f, 6.79e-5f);
+  CHECK_NEAR(b.update(p, 0.8499999642f, -5.96e-5f), 0.020f, 0.0f);
+  CHECK_EQ(b.direction(), 1);
+  CHECK_NEAR(b.update(p, 0.8499999642f, 0.0f), 0.020f, 0.0f);
+  // A real reversal (a dt^2 / 2 = 25 nm back at 50 mm/s^2): taken at once.
+  CHECK_NEAR(b.update(p, 0.8499999642f - 2.5e-5f, -0.05f), -0.030f, 0.0f);
+  CHECK_EQ(b.direction(), -1);
 }
 
 void test_mode_switch_at_run_time() {
@@ -200,6 +216,7 @@ int main() {
   test_smooth_model_first_motion_is_eq864();
   test_smooth_model_reversal();
   test_mode_switch_at_run_time();
+  test_landing_dust_is_no_reversal();
   test_slew_at_rest_is_a_trapezoid_at_the_limits();
   test_slew_shares_the_speed_limit_with_the_motion();
   return check::finish("test_core_backlash");

@@ -245,6 +245,32 @@ void test_nut_stays_inside_the_soft_limit() {
   CHECK(r->last_result() != nullptr && r->last_result()->result == code::kSoftLimit);
 }
 
+void test_no_reversal_at_the_end_of_a_jog() {
+  // The shaper's landing tick can leave float dust in its velocity, of either
+  // sign, with the position already on the target (-6e-5 mm/s measured at the
+  // end of a 0.85 mm jog at 2 mm/s). Read as a reversal it flipped the offset
+  // and moved the nut by lambda+ + lambda- (0.56 mm) after the jog had ended.
+  auto r = std::make_unique<Rig>();
+  CHECK(r->home());
+  CHECK(r->start());
+  set_sign_compensation(*r, 1);
+  const float half = 0.5f * prof::kJoint[1].backlash_mm;
+  const float targets[] = {0.85f, 0.0f, -0.85f, 0.0f, 1.7f, 0.0f, 0.3f, 1.0f};
+  int wrong = 0;
+  for (int leg = 0; leg < 8; ++leg) {
+    const float from = r->unit.setpoint_mm(1);
+    const float to = targets[leg];
+    r->inject(r->jog(1, to, 2.0f));
+    r->step(1500);
+    CHECK(r->unit.target_reached(1));
+    const float want = to > from ? half : -half;
+    if (std::fabs(r->unit.backlash_model_offset_mm(1) - want) > 1e-6f) ++wrong;
+    if (std::fabs(r->unit.backlash_offset_mm(1) - want) > 1e-6f) ++wrong;
+  }
+  CHECK_EQ(wrong, 0);
+  CHECK(r->unit.state() == NodeState::kEnabled);
+}
+
 }  // namespace
 
 int main() {
@@ -253,5 +279,6 @@ int main() {
   test_real_mismatch_still_trips_with_compensation();
   test_not_applied_while_homing();
   test_nut_stays_inside_the_soft_limit();
+  test_no_reversal_at_the_end_of_a_jog();
   return check::finish("test_unit_backlash");
 }

@@ -2,13 +2,15 @@
 
 The host needs it to plan motions the unit can follow: the compensation adds
 an offset to each joint's command that changes by up to lambda+ + lambda-
-across a reversal. With the sign model (mode 1) that change is a step in one
-tick; with the smooth model (mode 2) it happens over 1/a mm of commanded
-travel. Either way the nut must cross the change on top of the commanded
-motion, so the planner (:mod:`turbot.calibration.motion`) slows a joint down
-after its reversals until the transition is over (otherwise the unit trips
-OVERSPEED or FOLLOWING_ERROR: a 0.6 mm step at full effort is 10 mm/s on the
-segment 2/3 drives).
+across a reversal. With the sign model (mode 1) the model's change is a step
+in one tick; with the smooth model (mode 2) it happens over 1/a mm of commanded
+travel. The unit applies the model's offset through a rate and acceleration
+limiter (backlash.h, BacklashSlew: the speed the motion leaves under the
+joint's limit, the joint's acceleration), so it never trips OVERSPEED on it;
+the planner (:mod:`turbot.calibration.motion`) still slows a joint down after
+its reversals until the transition is over (nut speed budget), and every
+measurement is taken at rest, when the limiter has landed on the model's
+offset exactly: there the unit's offset is this replica's.
 
 The model, as the firmware implements it (our reading of Eq. 8.64, see
 backlash.h): after a reversal at commanded s_c with offset lambda_c in force,
@@ -25,6 +27,7 @@ from dataclasses import dataclass
 
 MODE_OFF, MODE_SIGN, MODE_SMOOTH = 0, 1, 2
 REST_VELOCITY_MM_S = 1e-6  # the firmware's "at rest" threshold
+REVERSAL_DUST_MM = 1e-6  # the firmware's position step that counts as motion
 PARAM_FAMILIES = (
     "backlash_mode",
     "backlash_lambda_pos_mm",
@@ -95,10 +98,14 @@ class Compensator:
         )
 
     def update(self, p: BacklashParams, s_mm: float, s_dot_mm_s: float) -> float:
+        # As the firmware: the position must move that way by more than float
+        # dust too (the shaper's landing can pass the target by an ulp and
+        # step back).
+        ds = s_mm - self.previous_s_mm if self.primed else 0.0
         moving = 0
-        if s_dot_mm_s > REST_VELOCITY_MM_S:
+        if s_dot_mm_s > REST_VELOCITY_MM_S and (not self.primed or ds > REVERSAL_DUST_MM):
             moving = 1
-        elif s_dot_mm_s < -REST_VELOCITY_MM_S:
+        elif s_dot_mm_s < -REST_VELOCITY_MM_S and (not self.primed or ds < -REVERSAL_DUST_MM):
             moving = -1
         if moving != 0 and moving != self.direction:
             self.direction = moving
