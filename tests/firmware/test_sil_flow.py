@@ -7,6 +7,7 @@ import math
 
 import pytest
 from turbot import sil
+from turbot.profile import joint_profile
 
 try:
     sil.load_library()
@@ -36,11 +37,23 @@ def test_homing(unit: sil.SilUnit) -> None:
     assert all(f.signals["progress_pct"] == pytest.approx(100.0) for f in finals.values())
     assert all(f.signals["result"] == 0 for f in finals.values())
     assert len(status) > 100
-    # Backbones straight (q = 0), insertion where it was: truth within the
-    # homing accuracy (pot linearity + backlash), encoder within microns.
+    # Backbones at q = 0, insertion where it was. The pots read the nuts (they
+    # sit in the actuation modules, seed 4.4.2.2; the bridge's play is
+    # downstream), so homing references the nut: encoder at zero within
+    # microns, the true nut within the pot's linearity (0.1 % of 12 / 14 mm).
+    # The backbone is wherever the play left it: within b/2 of the nut, and on
+    # the face the last homing move dragged it by when that move was longer
+    # than b/2 (the power-up side: homing ends moving toward zero).
     for j in range(9):
+        half_gap = 0.5 * joint_profile(j)["backlash_mm"]
+        jp = joint_profile(j)
+        linearity = 0.01 * jp["pot_linearity_pct_fs"] * jp["pot_range_mm"]
         assert abs(unit.measured_mm(j)) < 0.003, j
-        assert abs(unit.backbone_mm(j)) < 0.05, j
+        assert abs(unit.motor_side_mm(j) - unit.measured_mm(j)) <= linearity + 0.001, j
+        gap = unit.backbone_mm(j) - unit.motor_side_mm(j)
+        assert abs(gap) <= half_gap + 1e-6, j
+        if abs(POWER_UP_MM[j]) > half_gap:
+            assert gap == pytest.approx(math.copysign(half_gap, POWER_UP_MM[j]), abs=0.003), j
     assert unit.backbone_mm(9) == pytest.approx(POWER_UP_MM[9], abs=1e-6)
     assert unit.measured_mm(9) == pytest.approx(POWER_UP_MM[9], abs=0.2)
 
@@ -60,8 +73,11 @@ def test_jog(unit: sil.SilUnit) -> None:
     assert unit.step_until(lambda u: u.target_reached(3), 1.0)
     unit.step(100)
     assert unit.measured_mm(3) == pytest.approx(target, abs=0.0013)
-    # The truth lags by the half-gap of the (uncompensated) backlash at most.
-    assert unit.motor_side_mm(3) - unit.backbone_mm(3) == pytest.approx(0.020, abs=0.005)
+    # Uncompensated (backlash_mode 0), the backbone trails the nut by the
+    # half-gap of the play: the nut's face drags it, 0.33 mm of 0.66 mm on
+    # segment 2 (within the few um the line friction lets the backbone lag).
+    half_gap = 0.5 * joint_profile(3)["backlash_mm"]
+    assert unit.motor_side_mm(3) - unit.backbone_mm(3) == pytest.approx(half_gap, abs=0.005)
     # JOINT_STATUS reports it (round-robin, 10 ms per round).
     unit.recv()
     unit.step(20)
@@ -109,12 +125,27 @@ def test_streaming(unit: sil.SilUnit) -> None:
     cs = [f.signals for f in unit.recv("CONFIG_STATUS") if f.signals["segment"] == 2][-1]
     assert cs["theta_rad"] == pytest.approx(goal[0], abs=2e-3)
     assert cs["delta_rad"] == pytest.approx(goal[1], abs=5e-3)
-    # The plant's tracker: with kappa = r the true bend falls short (seed
-    # 5.2.1: why kappa is calibrated), but in the commanded plane.
+    # The plant's tracker: with kappa = r and no backlash compensation the true
+    # bend falls short (seed 5.2.1: why kappa and lambda are calibrated), near
+    # the commanded plane. Not on it: each backbone of segment 2 loses up to
+    # the half-gap b/2 = 0.33 mm of its <= r phi = 1.81 mm travel, depending on
+    # the face of the play homing and the jog above left it on, which turns the
+    # plane by up to atan(b/2 / (r phi)) = 10.4 deg (measured: 5.7 deg); the
+    # per-backbone line stiffness (+-15 %) adds ~2 deg.
     psi = unit.true_configuration()
     assert psi[2] > goal[0] + math.radians(3)
-    assert psi[3] == pytest.approx(goal[1], abs=math.radians(5))
-    assert psi[0] == pytest.approx(HALF_PI, abs=math.radians(1))
+    half_gap = 0.5 * joint_profile(3)["backlash_mm"]
+    plane_tol = math.atan(half_gap / (1.725 * (HALF_PI - goal[0]))) + math.radians(2)
+    assert psi[3] == pytest.approx(goal[1], abs=plane_tol)
+    # Segment 1 was never moved after homing: homing references the nuts (pots
+    # on the nuts), so its backbones sit wherever the play left them, up to
+    # b/2 = 0.28 mm off straight each. Three backbones at 120 deg, each off by
+    # at most b/2, bend a segment by at most (2/3) (b/2) max(sum |cos|) / r =
+    # (2/3) b / r = 12.4 deg (elasticity only reduces it; measured 11.1 deg).
+    # A first motion takes the slack up (the compensation's job, see
+    # firmware/sim/README.md "Known limits").
+    b1 = joint_profile(0)["backlash_mm"]
+    assert abs(psi[0] - HALF_PI) <= (2.0 / 3.0) * b1 / 1.725 + math.radians(0.5)
     # STOP: decelerate to a hold in READY.
     unit.node_control("STOP")
     unit.step(50)
