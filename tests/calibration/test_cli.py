@@ -2,26 +2,21 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import calib_support  # noqa: F401  (skips without the SIL library)
+import numpy as np
 import pytest
-from turbot.cli import calibrate_cmd
-from turbot.exitcodes import ExitCode, UserError
+from turbot.calibration import params_io
+from turbot.calibration import tracker as tk
+from turbot.calibration.port import SilPort
+from turbot.cli import calibrate_cmd, main
+from turbot.exitcodes import ExitCode
 
 
 def turbot(*argv: str) -> int:
-    """What turbot.cli.main does for this command (registered by the lead)."""
-    parser = argparse.ArgumentParser(prog="turbot")
-    sub = parser.add_subparsers(dest="command")
-    calibrate_cmd.register(sub)
-    args = parser.parse_args(["calibrate", *argv])
-    try:
-        return int(args.handler(args))
-    except UserError as exc:
-        print(f"turbot calibrate: {exc}")
-        return int(exc.code)
+    """`turbot calibrate ...` exactly as the installed command runs it."""
+    return main(["calibrate", *argv])
 
 
 def test_backlash_then_kappa_then_restore(tmp_path, capsys) -> None:
@@ -94,15 +89,75 @@ def test_evaluate_writes_the_figures_and_the_map(tmp_path, capsys) -> None:
 )
 def test_bad_input_is_refused_before_anything_moves(argv, code, words, capsys) -> None:
     assert turbot(*argv) == code
-    assert words in capsys.readouterr().out
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("turbot calibrate: ") and words in err[0]
 
 
 def test_restore_checks_every_value_before_writing(tmp_path, capsys) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"kappa[0][0]": 1.8, "kappa[0][1]": 9.0}))
     assert turbot("restore", "--sil", str(bad)) == ExitCode.USAGE
-    assert "kappa[0][1] = 9 outside [0.1, 5]" in capsys.readouterr().out
+    assert "kappa[0][1] = 9 outside [0.1, 5]" in capsys.readouterr().err
     bad.write_text(json.dumps({"no_such_param": 1.0}))
     assert turbot("restore", "--sil", str(bad)) == ExitCode.USAGE
     bad.write_text("[1, 2]")
     assert turbot("restore", "--sil", str(bad)) == ExitCode.FILE_ERROR
+
+
+def test_calibrate_is_a_turbot_command(capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    assert "calibrate" in capsys.readouterr().out
+
+
+def _all_calibration_params(port: SilPort) -> np.ndarray:
+    names = [n for s in range(3) for n in params_io.kappa_names(s)]
+    names += [n for j in range(9) for n in params_io.backlash_names(j)]
+    return np.array([port.read_param(n) for n in names])
+
+
+@pytest.mark.parametrize(
+    ("argv", "make", "words"),
+    [
+        (
+            ("kappa", "--segments", "1", "--theta-step-deg", "30", "--delta-step-deg", "180"),
+            lambda t: tk.NanTracker(t, after=12),
+            "not a number",
+        ),
+        (
+            ("kappa", "--segments", "1", "--theta-step-deg", "30", "--delta-step-deg", "180"),
+            lambda t: tk.NoFixTracker(),
+            "no fix",
+        ),
+        (
+            ("backlash", "--segments", "2"),
+            lambda t: tk.OutOfRangeTracker(t, after=12),
+            "out of range",
+        ),
+    ],
+    ids=["kappa_nan", "kappa_nothing", "backlash_out_of_range"],
+)
+def test_garbage_tracker_fails_with_one_line_and_changes_nothing(
+    argv, make, words, tmp_path, monkeypatch, capsys
+) -> None:
+    """The CLI end to end on the SIL unit, its tracker replaced by a bad one:
+    exit code FAILED, one line on stderr naming the reason, and every kappa
+    and backlash parameter read back unchanged afterwards (over CAN frames)."""
+    seen = {}
+
+    def bad_tracker(unit):
+        seen["unit"] = unit
+        seen["before"] = _all_calibration_params(SilPort(unit))
+        return make(tk.SilTracker(unit))
+
+    monkeypatch.setattr(calibrate_cmd, "SilTracker", bad_tracker)
+    code = turbot(*argv, "--sil", "--out", str(tmp_path / "out"))
+    captured = capsys.readouterr()
+    assert code == ExitCode.FAILED, captured
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("turbot calibrate: ") and words in err[0]
+    after = _all_calibration_params(SilPort(seen["unit"]))
+    assert np.array_equal(after, seen["before"])
+    assert SilPort(seen["unit"]).state() == "READY"  # parked, not faulted

@@ -1,4 +1,10 @@
-"""The host's copy of the unit's backlash compensation matches the firmware tick for tick."""
+"""The host's copy of the unit's backlash compensation model matches the firmware.
+
+The unit applies the model's offset through a rate and acceleration limiter
+(firmware/core/backlash.h, BacklashSlew), so tick for tick the command carries
+the model's offset only once the limiter has caught up: equal at rest, and in
+between never faster than the joint's speed limit nor outside what the model
+asked for."""
 
 from __future__ import annotations
 
@@ -6,6 +12,7 @@ import calib_support as cs
 import pytest
 from turbot.calibration import params_io
 from turbot.calibration.compensator import MODE_SIGN, MODE_SMOOTH, BacklashParams, Compensator
+from turbot.profile import joint_profile
 
 JOINT = 3
 
@@ -26,16 +33,27 @@ def test_replica_follows_the_firmware(params) -> None:
     port.ensure_enabled()
     u.heartbeat_period_ticks = 100
 
+    vmax_step_mm = joint_profile(JOINT)["max_speed_mm_s"] * 1e-3  # per 1 ms tick
+
     def jog(target: float, ticks: int, replica: Compensator | None) -> float:
+        """Worst |unit - replica| offset once at rest at the end of the jog."""
         u.send("JOINT_SETPOINT", joint_index=JOINT, target_mm=target, speed_limit_mm_s=0.2)
-        worst = 0.0
+        previous = u.command_mm(JOINT) - u.setpoint_mm(JOINT)
+        lo = hi = previous
         for _ in range(ticks):
             u.step(1, chunk=1)
             s, v = u.setpoint_mm(JOINT), u.setpoint_velocity_mm_s(JOINT)
+            applied = u.command_mm(JOINT) - s
+            assert abs(applied - previous) <= vmax_step_mm * 1.001 + 1e-6
+            previous = applied
             if replica is not None:
                 off = replica.update(params, s, v)
-                worst = max(worst, abs(off - (u.command_mm(JOINT) - s)))
-        return worst
+                lo, hi = min(lo, off), max(hi, off)
+                assert lo - 2e-6 <= applied <= hi + 2e-6  # never beyond what the model asked
+        if replica is None:
+            return 0.0
+        assert u.target_reached(JOINT)
+        return abs(replica.offset_mm - (u.command_mm(JOINT) - u.setpoint_mm(JOINT)))
 
     jog(0.3, 2500, None)  # take the slack up one way: the history is now known
     s = u.setpoint_mm(JOINT)

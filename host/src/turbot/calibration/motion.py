@@ -32,9 +32,12 @@ from turbot.calibration.tracker import Limits, Tracker, bend_vector, validate
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import JOINT_COUNT, JOINT_NAMES, joint_profile
 
-# A sign-model step beyond this cannot be followed without OVERSPEED on the
-# segment 2/3 drives (they cross 70 um within the 10 ms overspeed latency at
-# full effort).
+# The unit slews a sign-model step (firmware/core/backlash.h, BacklashSlew: up
+# to the joint's whole speed limit at a reversal), so it no longer trips
+# OVERSPEED; but the planner below cannot put such a step inside its nut-speed
+# budget (its replica sees the step as instantaneous), so a calibration motion
+# with a larger step is refused: measure with the smooth model, whose
+# transition the planner spreads over the path.
 MAX_SIGN_STEP_MM = 0.05
 SETTLE_AFTER_MOVE_S = 0.02
 
@@ -118,9 +121,9 @@ class Motion:
             if p.mode == MODE_SIGN and p.span_mm > MAX_SIGN_STEP_MM:
                 raise UserError(
                     f"joint {JOINT_NAMES[j]} uses the sign backlash model (mode 1) with a "
-                    f"{p.span_mm:.3f} mm step at every reversal, more than the drive can follow "
-                    "without tripping OVERSPEED: use the smooth model (turbot calibrate backlash "
-                    "--mode smooth) or set backlash_mode 0",
+                    f"{p.span_mm:.3f} mm step at every reversal, which the unit slews at up to "
+                    "its speed limit, outside the calibration's nut-speed budget: use the smooth "
+                    "model (turbot calibrate backlash --mode smooth) or set backlash_mode 0",
                     ExitCode.USAGE,
                 )
 

@@ -18,6 +18,7 @@ from turbot import __version__
 from turbot.cli import (
     bench_cmd,
     budget_cmd,
+    calibrate_cmd,
     config_cmd,
     demo_cmd,
     home_cmd,
@@ -42,6 +43,7 @@ COMMANDS = (
     track_cmd,
     node_cmd,
     config_cmd,
+    calibrate_cmd,
     record_cmd,
     plot_cmd,
     budget_cmd,
