@@ -9,7 +9,8 @@ Figures (simulated time unless marked otherwise):
     Instructions of one tick under callgrind (the same loop; repeatable to the instruction,
     x86-64 code), NaN when valgrind is not installed.
 ``tracking.steady_state_error_um_max``
-    Six 0.5 mm jog steps (2 mm/s) on all ten joints, each reversing the last: after 300 ms at
+    Six jog steps (2 mm/s) on all ten joints (a 56 deg bend and back, STEP_PATTERN: 1.7 /
+    0.85 mm per joint), each reversing the last: after 300 ms at
     rest, |(truth change) - (setpoint change)| of the backbone (plant truth), worst joint and
     step; backlash compensation on (sign model, lambda identified as below, at the same
     amplitude and speed). ``..._encoder`` is the loop's own error (encoder vs the
@@ -20,13 +21,12 @@ Figures (simulated time unless marked otherwise):
     twice segment 2's amplitude: 9.4 mm/s) and the insertion sinusoidally at its top speed;
     RMS over joints and 3 s of (backbone truth - setpoint), its value at the start removed
     (the static homing offset), backlash compensation off (the default); ``..._encoder``:
-    encoder vs PID command; ``..._compensated``: the same with the sign model. Under the
-    bending load the line presses each carriage onto one face of its gap whatever the
-    direction of motion, so the velocity-sign model of Eq. 5.10 then adds up to 2 lambda
-    instead of removing it (the figure says by how much).
+    encoder vs PID command; ``..._compensated``: the same with the sign model (the plant's
+    lumen friction exceeds the bending loads, so a backbone keeps its place in the play
+    until its nut's face drags it: the sgn(q_dot) backlash of Eq. 5.10).
 ``tracking.reversal_error_um_uncompensated`` / ``..._compensated``
     The reversal value B of ISO 230-2 on every joint: the same target approached alternately
-    from +0.5 mm and -0.5 mm at 2 mm/s (3 times each); B = |mean error from + - mean error
+    from either side (STEP_PATTERN) at 2 mm/s (3 times each); B = |mean error from + - mean error
     from -| of (backbone truth - setpoint), worst joint. Uncompensated, then with the sign
     model (Eq. 5.10) and lambda+ = lambda- = B/2 identified from the first run (the seed's
     "measurement of this flexibility"); ``..._compensated_smooth`` with Eq. 8.64.
@@ -141,15 +141,30 @@ def _homed_unit(seed: int, *, mode: int = 0, lambdas: list[float] | None = None)
     return u
 
 
-STEP_MM = 0.5  # reversal-test and step amplitude, every joint
+# Reversal-test and step amplitude. The joints of a segment step in the
+# pattern (1, -1/2, -1/2) x STEP_MM (a bend toward backbone 1, Eq. 4.1: the
+# three travels sum to zero); segment 3's joints move with segment 2's, so
+# segment 3 stays straight on it. A common-mode step (all three alike) is no
+# configuration: the plant's lines then carry k x step (15 N/mm), above the
+# lumen friction, which presses each backbone on one face of its play whatever
+# the direction, and the sign model would not apply. Every joint travels at
+# least STEP_MM / 2 = 0.85 mm, more than the largest play (0.80 mm, segment 3),
+# so each reversal crosses the whole dead-zone; the bend is 56 deg on
+# segments 1 and 2 (inside the workspace, bending loads below the friction).
+STEP_MM = 1.7
 STEP_SPEED_MM_S = 2.0
+STEP_PATTERN = (1.0, -0.5, -0.5) * 3 + (1.0,)  # per joint; the insertion steps STEP_MM
 
 
-def _go(u: sil.SilUnit, targets: list[float], settle_ticks: int = 300) -> None:
+def _go(u: sil.SilUnit, x0: list[float], scale: float, settle_ticks: int = 300) -> None:
     for j in range(JOINTS):
         u.send(
-            "JOINT_SETPOINT", joint_index=j, target_mm=targets[j], speed_limit_mm_s=STEP_SPEED_MM_S
+            "JOINT_SETPOINT",
+            joint_index=j,
+            target_mm=x0[j] + scale * STEP_MM * STEP_PATTERN[j],
+            speed_limit_mm_s=STEP_SPEED_MM_S,
         )
+    # Every leg is at most one step long (the sequences go through 0).
     u.step(int(STEP_MM / STEP_SPEED_MM_S * 1000) + 100 + settle_ticks)
 
 
@@ -158,15 +173,15 @@ def reversal_values(mode: int, lambdas: list[float] | None, seed: int = 4) -> li
     u = _homed_unit(seed, mode=mode, lambdas=lambdas)
     x0 = [u.setpoint_mm(j) for j in range(JOINTS)]
 
-    def error_at(offset: float) -> list[float]:
-        _go(u, [x + offset for x in x0])
+    def error_at(scale: float) -> list[float]:
+        _go(u, x0, scale)
         return [u.backbone_mm(j) - u.setpoint_mm(j) for j in range(JOINTS)]
 
     from_below, from_above = [], []
     for _ in range(3):
-        error_at(-STEP_MM)
+        error_at(-1.0)
         from_below.append(error_at(0.0))
-        error_at(STEP_MM)
+        error_at(1.0)
         from_above.append(error_at(0.0))
     if u.state != "ENABLED":
         raise RuntimeError(f"reversal run faulted: {u.faults()}")
@@ -182,13 +197,13 @@ def steady_state_errors(lambdas: list[float]) -> tuple[float, float]:
     x0 = [u.setpoint_mm(j) for j in range(JOINTS)]
     # The compensation cannot know on which side of its gap homing left a nut:
     # one approach move first puts every joint in a known state.
-    _go(u, [x - STEP_MM for x in x0])
-    _go(u, x0)
+    _go(u, x0, -1.0)
+    _go(u, x0, 0.0)
     worst_truth = worst_encoder = 0.0
     before_truth = [u.backbone_mm(j) for j in range(JOINTS)]
     before_set = [u.setpoint_mm(j) for j in range(JOINTS)]
     for k in range(6):  # +, -, +, ... each step reverses the last
-        _go(u, [x + (STEP_MM if k % 2 == 0 else 0.0) for x in x0])
+        _go(u, x0, 1.0 if k % 2 == 0 else 0.0)
         truth = [u.backbone_mm(j) for j in range(JOINTS)]
         setp = [u.setpoint_mm(j) for j in range(JOINTS)]
         for j in range(JOINTS):
@@ -284,9 +299,17 @@ def homing_figures(out_dir: Path | None, seeds: int = 20) -> tuple[float, float,
         if u.state != "READY":
             raise RuntimeError(f"homing seed {seed}: {u.state} {u.faults()}")
         times.append((u.ticks - t0) * sil.TICK_S)
-        straight = all(abs(u.backbone_mm(j)) < 0.05 for j in range(BACKBONES))
+        # Homing references the nuts (the pots read them): nuts straight, each
+        # backbone somewhere in its play (b/2 either side; the first motion
+        # takes the slack up).
+        straight = all(
+            abs(u.motor_side_mm(j)) < 0.05
+            and abs(u.backbone_mm(j) - u.motor_side_mm(j))
+            <= 0.5 * joint_profile(j)["backlash_mm"] + 1e-6
+            for j in range(BACKBONES)
+        )
         if not straight:
-            raise RuntimeError(f"homing seed {seed}: backbones not straight")
+            raise RuntimeError(f"homing seed {seed}: nuts not straight or a backbone off its play")
         u.step(100)
         for j in range(JOINTS):
             errors[j].append(u.measured_mm(j) - u.motor_side_mm(j))
