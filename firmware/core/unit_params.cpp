@@ -13,6 +13,13 @@ bool is_kappa(int index) {
   return index >= params::kKappa && index < params::kKappa + 3 * KappaSpline::kKnots;
 }
 
+// Parameters that set a joint's target range (Unit::target_limit_mm).
+bool narrows_target_range(int index) {
+  auto in = [index](int base) { return index >= base && index < base + hal::kJointCount; };
+  return in(params::kBacklashMode) || in(params::kBacklashLambdaPosMm) ||
+         in(params::kBacklashLambdaNegMm);
+}
+
 }  // namespace
 
 void Unit::apply_joint_params(int j) {
@@ -60,8 +67,22 @@ uint8_t Unit::write_param(int index, float value) {
   if (is_kappa(index) && (state_ == NodeState::kEnabled || state_ == NodeState::kHoming)) {
     return code::kWrongState;
   }
+  const float before = params_[index];
   params_[index] = value;
   after_param_write(index);
+  // More lambda narrows a homed joint's target range; the shaper's walls would
+  // then move a joint that sits beyond it. A parameter write never moves a
+  // joint: refuse it and change nothing.
+  if (narrows_target_range(index)) {
+    const int j = (index - params::kPidKp) % kJoints;
+    const float at_mm = joints_[j].shaper.position_mm();
+    const bool homed = ((homing_.homed_mask() >> j) & 1u) != 0u;
+    if (homed && !(at_mm <= target_limit_mm(j, +1) && at_mm >= -target_limit_mm(j, -1))) {
+      params_[index] = before;
+      after_param_write(index);
+      return code::kSoftLimit;
+    }
+  }
   return code::kOk;
 }
 

@@ -273,6 +273,30 @@ void test_no_reversal_at_the_end_of_a_jog() {
 
 }  // namespace
 
+// A joint parked near its soft limit with compensation off: switching the
+// compensation on would narrow its target range past where it sits, and the
+// shaper's walls would move it. A parameter write never moves a joint:
+// refused with SOFT_LIMIT, the parameter and the joint unchanged.
+void test_lambda_write_never_moves_a_joint() {
+  auto r = std::make_unique<Rig>();
+  CHECK(r->home());
+  CHECK(r->start());
+  const int j = 0;
+  const float soft = turbot::core::Unit::soft_limit_mm(j);
+  const float lambda = 0.5f * prof::kJoint[j].backlash_mm;
+  CHECK(jog_and_settle(*r, j, soft - 0.5f * lambda).reached);
+  const float at_mm = r->unit.setpoint_mm(j);
+  CHECK_EQ(r->unit.write_param(params::kBacklashMode + j, 1.0f), code::kOk);  // lambda still 0
+  CHECK_EQ(r->unit.write_param(params::kBacklashLambdaPosMm + j, lambda), code::kSoftLimit);
+  CHECK_NEAR(r->unit.param(params::kBacklashLambdaPosMm + j), 0.0f, 0.0f);
+  CHECK_NEAR(r->unit.target_limit_mm(j, +1), soft, 0.0f);
+  // The other side is free: that lambda narrows nothing this joint is beyond.
+  CHECK_EQ(r->unit.write_param(params::kBacklashLambdaNegMm + j, lambda), code::kOk);
+  r->step(200);
+  CHECK_NEAR(r->unit.setpoint_mm(j), at_mm, 0.0f);
+  CHECK_EQ(r->unit.faults().count(), 0);
+}
+
 int main() {
   test_reversals_at_full_speed();
   test_uncompensated_reversal_loses_the_play();
@@ -280,5 +304,6 @@ int main() {
   test_not_applied_while_homing();
   test_nut_stays_inside_the_soft_limit();
   test_no_reversal_at_the_end_of_a_jog();
+  test_lambda_write_never_moves_a_joint();
   return check::finish("test_unit_backlash");
 }
