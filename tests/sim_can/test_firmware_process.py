@@ -34,6 +34,19 @@ def firmware() -> Path:
     return path
 
 
+_STARTED: list[Firmware] = []
+
+
+@pytest.fixture(autouse=True)
+def _stop_leftover_firmware():
+    """A failed assertion must not leave a turbot-fw running (SCHED_FIFO 50)."""
+    yield
+    while _STARTED:
+        fw = _STARTED.pop()
+        if fw.proc.poll() is None:
+            fw.stop(signal.SIGKILL)
+
+
 class Firmware:
     def __init__(self, srv: ServerProcess | None, *args: str, tmp: Path) -> None:
         self.stats_path = tmp / f"fw-{time.monotonic_ns()}.json"
@@ -44,6 +57,7 @@ class Firmware:
             stderr=subprocess.PIPE,
             text=True,
         )
+        _STARTED.append(self)
 
     def stop(self, sig: int = signal.SIGTERM, timeout: float = 10.0) -> tuple[int, str]:
         if self.proc.poll() is None:
@@ -59,11 +73,20 @@ class Firmware:
         return json.loads(self.stats_path.read_text())
 
 
+# Nodes already waited for, per control connection: a firmware that was just
+# stopped may still be listed (its disconnect not yet processed by the
+# server), and a restarted one has the same name: only a new node counts.
+_JOINED: set[tuple[int, int]] = set()
+
+
 def wait_for_node(ctl: Client, name: str, timeout: float = 5.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if any(n["name"] == name and n["rx_open"] for n in ctl.stats()["nodes"]):
-            return
+        for n in ctl.stats()["nodes"]:
+            key = (id(ctl), n["nid"])
+            if n["name"] == name and n["rx_open"] and key not in _JOINED:
+                _JOINED.add(key)
+                return
         time.sleep(0.02)
     raise AssertionError(f"{name} never joined the bus")
 

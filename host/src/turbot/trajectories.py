@@ -86,11 +86,22 @@ class Trajectory:
             if abs(start[2 * seg] - math.pi / 2) < 1e-3:
                 start[2 * seg] = math.pi / 2
                 start[2 * seg + 1] = self.psi[0, 2 * seg + 1]
+        # Likewise a measured insertion reads a few hundred nm off the one it
+        # holds (encoder quantisation, the stage's hold error). Resuming a bent
+        # robot parked exactly on the sheath's edge, that hair below it would
+        # read "bent inside the sheath": it is where the target starts.
+        if abs(start[6] - self.psi[0, 6]) < INSERTION_SNAP_MM:
+            start[6] = self.psi[0, 6]
         gap = np.abs(self.psi[0] - start)
         duration = max(float(np.max(gap[:6])) / speed_rad_s, float(gap[6]) / speed_mm_s, 0.05)
         t = np.concatenate([[0.0, duration], self.t_s - self.t_s[0] + duration + dwell_s])
         psi = np.vstack([start, self.psi[0], self.psi])
         return Trajectory(t, psi)
+
+
+# About four times the 0.0013 mm joint resolution of Eq. 4.7 (the unit's own
+# soft-limit band has the same width): well under any intended motion.
+INSERTION_SNAP_MM = 0.005
 
 
 def _from_degrees(rows: list[list[float]]) -> Trajectory:
