@@ -45,7 +45,7 @@ setup_python() {
   # Reinstall when `turbot` resolves to another checkout (an editable install
   # elsewhere would silently test the wrong tree).
   local here
-  here=$(python3 -c "import turbot, can, cantools, cffi, numpy, pytest, matplotlib, atheris; \
+  here=$(python3 -c "import turbot, can, cantools, cffi, numpy, pytest, matplotlib, atheris, pytest_rerunfailures; \
 print(turbot.__file__)" 2>/dev/null || true)
   if [[ "$here" != "$ROOT/host/src/turbot/"* ]] || ! command -v ruff >/dev/null; then
     log "installing the host package and its Python dependencies"

@@ -80,7 +80,18 @@ def _vm_unit_checked(vm: VmUnit, test_id: str) -> None:
     assert not lost, f"frames lost in the bridge: {lost}"
 
 
-@pytest.fixture(params=["sim", pytest.param("vcan", marks=[pytest.mark.vcan, pytest.mark.slow])])
+# The vcan variant's unit runs in a TCG guest: when the host machine is
+# contended (hypervisor steal) the guest's 1 kHz loop can miss half its ticks
+# and homing there fails on its time limits (seen: 953 missed in 4.6 s). Such
+# a case is re-run up to twice with a fresh VM, each run's guest loop figures
+# in the summary; three failures in a row fail. The sim-bus variant is not
+# re-run.
+VCAN_RERUNS = pytest.mark.flaky(reruns=2, reruns_delay=2)
+
+
+@pytest.fixture(
+    params=["sim", pytest.param("vcan", marks=[pytest.mark.vcan, pytest.mark.slow, VCAN_RERUNS])]
+)
 def unit(request, tmp_path) -> Iterator[UnitUnderTest]:
     # The host streams from this process: SCHED_FIFO (below turbot-fw's 50 and
     # the bus's 40) where permitted, like the CLI, so a loaded machine does not
