@@ -336,6 +336,7 @@ def test_corrupted_frames_reach_the_unit_as_bus_errors(bus, tmp_path):
     ctl.fault(corrupt=0.02, seed=9)
     time.sleep(1.0)
     ctl.fault(corrupt=0)
+    time.sleep(0.3)  # the error frames already on their way reach the unit first
     code, _ = fw.stop()
     assert code == 0
     st = fw.stats()
