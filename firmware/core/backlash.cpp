@@ -13,6 +13,9 @@ constexpr float kRestVelocityMmS = 1e-6f;
 // 25 nm at 50 mm/s^2 (and crosses 1 nm within two ticks at 1 mm/s^2).
 constexpr float kReversalDustMm = 1e-6f;
 
+// preset_forward's distance since the last reversal: "long ago".
+constexpr float kTakenUpDistanceMm = 1000.0f;
+
 // e^{-x} for the transition terms; beyond x = 20 it is below 2e-9 (far under
 // a float ulp of any offset here), so the transcendental is skipped: after a
 // transition this is the common case and saves two expf per joint per tick.
@@ -27,6 +30,18 @@ void BacklashCompensator::reset() {
   offset_mm_ = 0.0f;
   previous_s_mm_ = 0.0f;
   primed_ = false;
+}
+
+void BacklashCompensator::preset_forward(float s_mm, float offset_mm) {
+  direction_ = 1;
+  // A reversal this far back has every e^{-a d} term at 0 for any a >= 0.02 /mm
+  // (decay() cuts at a d > 20), so the smooth model gives lambda_c + 0 = the
+  // offset, exactly like the sign model.
+  reversal_mm_ = s_mm - kTakenUpDistanceMm;
+  offset_at_reversal_mm_ = offset_mm;
+  offset_mm_ = offset_mm;
+  previous_s_mm_ = s_mm;
+  primed_ = true;
 }
 
 float BacklashCompensator::update(const BacklashParams& p, float s_mm, float s_dot_mm_s) {

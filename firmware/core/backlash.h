@@ -55,6 +55,10 @@ class BacklashCompensator {
  public:
   // Forget the direction history (after homing, an e-stop, a reset).
   void reset();
+  // The play known to be taken up forward at s_mm with offset_mm in force
+  // (homing ends so): direction +1, every transition term decayed, so a
+  // forward motion keeps the offset and the first backward one is a reversal.
+  void preset_forward(float s_mm, float offset_mm);
   // One tick: returns the offset to add to the commanded position s_mm.
   float update(const BacklashParams& p, float s_mm, float s_dot_mm_s);
 
@@ -100,6 +104,8 @@ inline constexpr float kBacklashSlewFloor = 0.1f;
 class BacklashSlew {
  public:
   void reset() { shaper_.reset(0.0f); }
+  // At rest with applied_mm in force (see BacklashCompensator::preset_forward).
+  void preset(float applied_mm) { shaper_.reset(applied_mm); }
   // One tick toward target_mm (the model's offset); returns the applied offset.
   float update(float target_mm, float s_dot_mm_s, float max_speed_mm_s, float max_accel_mm_s2,
                float dt_s);

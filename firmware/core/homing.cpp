@@ -35,6 +35,20 @@ float sign_or_plus(float x) { return x < 0.0f ? -1.0f : 1.0f; }
 
 }  // namespace
 
+float Homing::approach_mm(int j) const {
+  const float known_mm = lambda_pos_mm_[j] + lambda_neg_mm_[j];
+  const float nominal_mm = profile::kJoint[j].backlash_mm;
+  const float play_mm = known_mm > nominal_mm ? known_mm : nominal_mm;
+  const float leg_mm = play_mm + cfg_.approach_margin_mm;
+  return leg_mm > cfg_.verify_move_mm ? leg_mm : cfg_.verify_move_mm;
+}
+
+void Homing::set_backlash_mm(int j, float lambda_pos_mm, float lambda_neg_mm) {
+  if (j < 0 || j >= kHomingJointCount) return;
+  lambda_pos_mm_[j] = lambda_pos_mm;
+  lambda_neg_mm_[j] = lambda_neg_mm;
+}
+
 uint8_t Homing::start(uint16_t joint_mask, bool insertion_target_valid, float insertion_target_mm,
                       float now_s) {
   if (active()) return code::kBusy;
@@ -151,11 +165,20 @@ float Homing::move_time_s(int j, float distance_mm) const {
 
 void Homing::tick(const HomingInputs& in, HomingOutputs& out) {
   out = HomingOutputs{};
+  // The backbones' final legs start together, once every backbone of the run
+  // still active waits at its approach point (failed joints do not hold the
+  // others up; a slow one fails on its own deadline).
+  final_legs_released_ = true;
+  for (int j = 0; j < profile::kBackboneJointCount; ++j) {
+    if ((run_mask_ & (1u << j)) == 0 || !in_active_phase(joints_[j].phase)) continue;
+    if (!st_[j].waiting) final_legs_released_ = false;
+  }
   for (int j = 0; j < kHomingJointCount; ++j) {
     if ((run_mask_ & (1u << j)) == 0) continue;
     if (st_[j].offset_valid) out.offset_mm[j] = st_[j].offset_mm;
     if (!in_active_phase(joints_[j].phase)) continue;
-    if (in.now_s > st_[j].deadline_s) {
+    // A joint waiting for its partners has no deadline of its own.
+    if (!st_[j].waiting && in.now_s > st_[j].deadline_s) {
       fail(j, code::kHomingTimeout);
       continue;
     }
@@ -293,21 +316,44 @@ void Homing::move(int j, const HomingInputs& in, HomingOutputs& out) {
     // unless a target was given.
     const bool is_insertion = j == profile::kInsertionJoint;
     s.target_mm = is_insertion ? (insertion_target_valid_ ? insertion_target_mm_ : homed) : 0.0f;
-    const bool verify = !is_insertion || insertion_target_valid_;
-    const float dist = s.target_mm - homed;
-    s.excursion = verify && std::fabs(dist) < cfg_.verify_move_mm;
-    if (s.excursion) {
-      // Go out on the side the joint is on (on the way when it is near the
-      // target already), inside the soft limits.
-      float side = sign_or_plus(-dist);
-      float leg = s.target_mm + side * cfg_.verify_move_mm;
-      if (std::fabs(leg) > soft_limit_mm(j)) leg = s.target_mm - side * cfg_.verify_move_mm;
-      s.leg_target_mm = leg;
-      s.move_total_mm = std::fabs(leg - homed) + cfg_.verify_move_mm;
+    s.takeup_mm = 0.0f;
+    if (!is_insertion) {
+      // Every backbone arrives moving forward over more than its play, so
+      // each nut ends on the forward face of its bridge. With the play known
+      // (lambda from the compensation) the nut stops lambda+ beyond 0 and
+      // every backbone of a segment is at 0: straight. Unknown (lambda 0),
+      // the nuts still end alike, but each backbone sits where the lumen
+      // friction stopped it. Arriving from wherever each joint happened to
+      // be would leave the backbones anywhere in their play: bent by up to
+      // (2/3) b / r, 12-18 deg (firmware/sim/README.md).
+      s.takeup_mm = lambda_pos_mm_[j];
+      s.target_mm = s.takeup_mm;
+      float approach_from_mm = s.target_mm - approach_mm(j);
+      // Inside the soft limits (only a play near the table's maximum gets here).
+      if (approach_from_mm < -soft_limit_mm(j)) approach_from_mm = -soft_limit_mm(j);
+      // Always two legs, the second one started by all backbones together
+      // (tick): one nut pushing while a partner still pulls bends the
+      // segment, and the lumen friction can then hold a backbone ahead of
+      // its nut.
+      s.excursion = true;
+      s.leg_target_mm = approach_from_mm;
     } else {
-      s.leg_target_mm = s.target_mm;
-      s.move_total_mm = std::fabs(dist);
+      const float dist = s.target_mm - homed;
+      // The insertion stage has no play that bends the robot. A move shorter
+      // than verify_move_mm goes out on the side the joint is on (on the way
+      // when it is near the target already), inside the soft limits.
+      s.excursion = insertion_target_valid_ && std::fabs(dist) < cfg_.verify_move_mm;
+      float leg = s.target_mm;
+      if (s.excursion) {
+        const float side = sign_or_plus(-dist);
+        leg = s.target_mm + side * cfg_.verify_move_mm;
+        if (std::fabs(leg) > soft_limit_mm(j)) leg = s.target_mm - side * cfg_.verify_move_mm;
+      }
+      s.leg_target_mm = leg;
     }
+    const float first_leg_mm = std::fabs(s.leg_target_mm - homed);
+    const float second_leg_mm = s.excursion ? std::fabs(s.target_mm - s.leg_target_mm) : 0.0f;
+    s.move_total_mm = first_leg_mm + second_leg_mm;
     s.start_encoder_mm = homed;
     s.start_pot_mm = hj.pot_mean_mm;
     s.at_target = false;
@@ -320,8 +366,7 @@ void Homing::move(int j, const HomingInputs& in, HomingOutputs& out) {
     s.done_mm = 0.0f;
     s.leg_start_mm = homed;
     const float plan_s =
-        move_time_s(j, std::fabs(s.leg_target_mm - homed)) +
-        (s.excursion ? move_time_s(j, cfg_.verify_move_mm) : 0.0f) +
+        move_time_s(j, first_leg_mm) + (s.excursion ? move_time_s(j, second_leg_mm) : 0.0f) +
         static_cast<float>(cfg_.settle_samples + cfg_.verify_samples) * cfg_.tick_s;
     s.deadline_s = in.now_s + plan_s + cfg_.timeout_margin_s;
     hj.phase = HomingPhase::kMoving;
@@ -351,7 +396,20 @@ void Homing::move(int j, const HomingInputs& in, HomingOutputs& out) {
   if (!s.at_target && !arrived) return;
 
   if (s.excursion && s.leg_target_mm != s.target_mm) {
-    // Verification excursion reached: head for the real target.
+    // First leg done. A backbone waits there for its partners (tick()); the
+    // deadline is re-planned from the release.
+    if (j != profile::kInsertionJoint) {
+      if (!s.waiting) {
+        s.waiting = true;
+        return;
+      }
+      if (!final_legs_released_) return;
+      s.waiting = false;
+      s.deadline_s = in.now_s + move_time_s(j, s.target_mm - s.leg_target_mm) +
+                     static_cast<float>(cfg_.settle_samples + cfg_.verify_samples) * cfg_.tick_s +
+                     cfg_.timeout_margin_s;
+    }
+    // Head for the real target.
     s.done_mm += std::fabs(s.leg_target_mm - s.leg_start_mm);
     s.leg_start_mm = s.leg_target_mm;
     s.leg_target_mm = s.target_mm;

@@ -21,8 +21,12 @@
 //              with set_offset (homed_mm = encoder_raw_mm + offset_mm).
 //   MOVING     to the straight configuration (backbones q = 0 mm; the insertion
 //              stage keeps its place unless a target is given) at the profile's
-//              Table 4.1 speed. A move shorter than homing.verify_move_mm is
-//              preceded by an excursion of that length, so every pot is seen to
+//              Table 4.1 speed. A backbone arrives moving forward over at least
+//              homing.approach_mm (from below -approach_mm: an excursion there
+//              first if it starts above), which takes its play up on one side,
+//              the same for every backbone: straight segments. An insertion
+//              move shorter than homing.verify_move_mm is preceded by an
+//              excursion of that length. Either way every pot is seen to
 //              follow its encoder. After the move and pot_settle_ms, a short pot
 //              average must agree with the homed encoder: a pot that did not follow -> POT_STUCK,
 //              one that followed but disagrees -> POT_ENCODER_MISMATCH (distance: the joint's
@@ -103,6 +107,7 @@ struct HomingConfig {
   float drift_max_lsb = profile::kHomingPotDriftMaxLsb;
   float stroke_tolerance_mm = profile::kHomingPotStrokeToleranceMm;
   float verify_move_mm = profile::kHomingVerifyMoveMm;
+  float approach_margin_mm = profile::kHomingApproachMarginMm;  // beyond the play (approach_mm)
   float trip_mm = -1.0f;  // < 0: each joint's profile pot_encoder_trip_mm
   float trip(int j) const {
     return trip_mm >= 0.0f ? trip_mm : profile::kJoint[j].pot_encoder_trip_mm;
@@ -121,6 +126,19 @@ class Homing {
   // active. A refused start changes nothing. Started joints lose their homed bit.
   uint8_t start(uint16_t joint_mask, bool insertion_target_valid, float insertion_target_mm,
                 float now_s);
+  // The backlash of joint j as its compensation knows it (lambda+, lambda-;
+  // both 0 while the compensation is off). A backbone's final forward leg is
+  // then at least lambda+ + lambda- long and ends with the nut at +lambda+:
+  // the backbone at 0, its play taken up on the forward face. Set before
+  // start(); a run keeps the values it started with (takeup_mm).
+  void set_backlash_mm(int j, float lambda_pos_mm, float lambda_neg_mm);
+  // Where the nut of joint j ends above the straight backbone (0 for the
+  // insertion stage): the Unit hands this to the compensation when the run ends.
+  float takeup_mm(int j) const { return st_[j].takeup_mm; }
+  // Length of backbone j's final forward leg: its play (the profile's
+  // backlash_mm, or lambda+ + lambda- if larger) + approach_margin_mm, at
+  // least verify_move_mm (the leg doubles as the pot-follow move).
+  float approach_mm(int j) const;
   // Stop a run (e-stop, fault, STOP): active joints go back to IDLE, unhomed;
   // with a nonzero reason they end FAILED with that code instead.
   void abort(uint8_t reason = 0);
@@ -149,9 +167,11 @@ class Homing {
     uint16_t raw_min = 0, raw_max = 0;
     float enc_first = 0.0f;  // encoder deltas are summed relative to this
     float sum_enc = 0.0f, sum_enc_half = 0.0f;
-    float target_mm = 0.0f;      // final move target
+    float target_mm = 0.0f;      // final move target (nut)
+    float takeup_mm = 0.0f;      // lambda+ of the run: nut above the straight backbone
     float leg_target_mm = 0.0f;  // current leg (verification excursion or final)
-    bool excursion = false;      // the current leg is the verification excursion
+    bool excursion = false;      // a first leg (backbones: to the approach point)
+    bool waiting = false;        // backbone at its approach point, partners not yet
     float start_encoder_mm = 0.0f, start_pot_mm = 0.0f;      // homed, at the move's start
     float max_enc_moved_mm = 0.0f, max_pot_moved_mm = 0.0f;  // furthest from the start
     float move_total_mm = 0.0f;                              // path length incl. the excursion
@@ -179,6 +199,9 @@ class Homing {
   HomingConfig cfg_;
   HomingJoint joints_[kHomingJointCount]{};
   JointState st_[kHomingJointCount]{};
+  float lambda_pos_mm_[kHomingJointCount] = {};
+  float lambda_neg_mm_[kHomingJointCount] = {};
+  bool final_legs_released_ = false;  // this tick: every active backbone is waiting
   uint16_t run_mask_ = 0;
   uint16_t homed_mask_ = 0;
   bool insertion_target_valid_ = false;

@@ -187,7 +187,25 @@ void Unit::run_homing() {
     raise_fault(homing_.first_failure(), joint, value);
     return;
   }
+  for (int j = 0; j < kJoints; ++j) {
+    if ((homing_.run_mask() >> j) & 1u) hand_takeup_to_compensation(j);
+  }
   enter_state(all_homed() ? NodeState::kReady : NodeState::kPreop);
+}
+
+void Unit::hand_takeup_to_compensation(int joint) {
+  // Homing left the nut at +takeup with the play taken up forward (homing.h)
+  // and no compensation in force. Say the same in compensated terms: the
+  // backbone (shaped position) at 0, the offset +takeup applied, the last
+  // direction forward. The command, so the nut, does not move.
+  const float takeup_mm = homing_.takeup_mm(joint);
+  if (takeup_mm == 0.0f) return;
+  JointLoop& jl = joints_[joint];
+  jl.shaper.shift(-takeup_mm);
+  jl.hold_mm -= takeup_mm;
+  jl.jog_target_mm -= takeup_mm;
+  jl.backlash.preset_forward(jl.shaper.position_mm(), takeup_mm);
+  jl.backlash_slew.preset(takeup_mm);
 }
 
 void Unit::apply_offset(int joint, float offset_mm) {

@@ -210,6 +210,7 @@ class Unit {
   void run_joints();
   void run_deferred();
   void apply_offset(int joint, float offset_mm);
+  void hand_takeup_to_compensation(int joint);
   float seconds_since(uint64_t since_us) const;
   // unit_params.cpp
   void apply_all_params();

@@ -315,6 +315,11 @@ void Unit::on_homing_command(const hal::CanFrame& f) {
   }
   const float target =
       turbot_can_homing_command_insertion_target_mm_decode(msg.insertion_target_mm);
+  for (int j = 0; j < kJoints; ++j) {
+    const BacklashParams& b = joints_[j].backlash_params;
+    const bool on = b.mode != BacklashMode::kOff;
+    homing_.set_backlash_mm(j, on ? b.lambda_pos_mm : 0.0f, on ? b.lambda_neg_mm : 0.0f);
+  }
   const uint8_t c = homing_.start(msg.joint_mask, msg.insertion_target_valid != 0u, target, 0.0f);
   if (c != code::kOk) {
     ++rx_.refused;

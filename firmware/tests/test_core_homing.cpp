@@ -221,9 +221,18 @@ void test_clean_homing_all_joints() {
   // Backbones straight (q = 0), insertion kept its place.
   for (int j = 0; j < 9; ++j) CHECK_NEAR(h.true_mm[j], 0.0f, 0.001);
   CHECK_NEAR(h.true_mm[9], 25.0f, 0.001);
-  // Duration: 50 ms settle + 2 s sampling + the longest move (seg 3: 4.1 mm at
-  // 9.4 mm/s) + settle + verify; the ideal harness has no acceleration phase.
-  const float expect_s = 0.05f + 2.0f + 0.001f + 4.1f / 9.4f + 0.05f + 0.05f;
+  // Duration: 50 ms settle + 2 s sampling + the move + settle + verify; the
+  // ideal harness has no acceleration phase. Every backbone first goes to
+  // -approach_mm, and all start the forward approach_mm together: the longest
+  // first leg plus the slowest approach.
+  float first_s = 0.0f, approach_s = 0.0f;
+  for (int j = 0; j < 9; ++j) {
+    const float a = h.homing.approach_mm(j), v = prof::kJoint[j].max_speed_mm_s;
+    first_s = std::fmax(first_s, std::fabs(start_mm[j] + a) / v);
+    approach_s = std::fmax(approach_s, a / v);
+  }
+  const float longest_s = first_s + approach_s;
+  const float expect_s = 0.05f + 2.0f + 0.001f + longest_s + 0.05f + 0.05f;
   CHECK_NEAR(static_cast<float>(ticks) * kDt, expect_s, 0.02);
   std::printf("clean homing of 10 joints: %.3f s simulated\n", static_cast<double>(ticks) * 1e-3);
   // Outputs after the run: nothing requested.
@@ -247,19 +256,92 @@ void test_insertion_target() {
 }
 
 void test_verification_excursion() {
-  // A joint already straight still moves verify_move_mm out and back, so its
-  // pot is seen to follow.
+  // The insertion stage homed to a target already within verify_move_mm still
+  // moves verify_move_mm out and back, so its pot is seen to follow.
   Harness h;
-  h.true_mm[0] = 0.0f;
-  CHECK_EQ(h.start(0x001), code::kOk);
+  h.true_mm[9] = 5.1f;
+  CHECK_EQ(h.start(0x200, true, 5.0f), code::kOk);
   float max_mm = 0.0f;
   while (!h.homing.finished()) {
     h.tick();
-    max_mm = std::fmax(max_mm, std::fabs(h.true_mm[0]));
+    max_mm = std::fmax(max_mm, std::fabs(h.true_mm[9] - 5.0f));
   }
-  CHECK(h.homing.joint(0).phase == HomingPhase::kDone);
-  CHECK_NEAR(max_mm, h.homing.config().verify_move_mm, 0.002);
-  CHECK_NEAR(h.true_mm[0], 0.0f, 0.001);
+  CHECK(h.homing.joint(9).phase == HomingPhase::kDone);
+  CHECK_NEAR(max_mm, h.homing.config().verify_move_mm, 0.003);
+  // Insertion homing sigma is ~0.7 um (its pot spans 130 mm): 4 sigma.
+  CHECK_NEAR(h.true_mm[9], 5.0f, 0.003);
+}
+
+// Runs a one-joint homing of joint j from start_mm; returns the lowest
+// position reached and whether the last motion was forward, over how much.
+struct Approach {
+  float lowest_mm = 1e9f;
+  float final_forward_mm = 0.0f;  // length of the last monotone forward run
+};
+Approach home_one(Harness& h, int j, float start_mm) {
+  h.true_mm[j] = start_mm;
+  CHECK_EQ(h.start(static_cast<uint16_t>(1u << j)), code::kOk);
+  Approach a;
+  float prev = h.true_mm[j], run_from = prev;
+  while (!h.homing.finished() && h.t < 20.0f) {
+    h.tick();
+    const float x = h.true_mm[j];
+    if (x < prev - 1e-6f) run_from = x;  // moving backward: a forward run starts later
+    a.lowest_mm = std::fmin(a.lowest_mm, x);
+    prev = x;
+  }
+  a.final_forward_mm = prev - run_from;
+  CHECK(h.homing.joint(j).phase == HomingPhase::kDone);
+  return a;
+}
+
+void test_backbone_forward_approach() {
+  // Every backbone ends its move travelling forward over at least
+  // approach_mm, from wherever it starts: straight, above, or below -approach.
+  const float approach = Homing().approach_mm(0);
+  CHECK_NEAR(approach, prof::kJoint[0].backlash_mm + prof::kHomingApproachMarginMm, 1e-6f);
+  const float starts_mm[] = {0.0f, 1.5f, -0.4f, -1.8f};
+  for (const float start : starts_mm) {
+    Harness h;
+    const Approach a = home_one(h, 0, start);
+    CHECK_NEAR(h.true_mm[0], 0.0f, 0.001);
+    CHECK(a.final_forward_mm >= approach - 0.002f);
+    CHECK_NEAR(a.lowest_mm, std::fmin(start, -approach), 0.002);
+    CHECK_NEAR(h.homing.takeup_mm(0), 0.0f, 0.0f);
+  }
+}
+
+void test_backbone_takeup_from_lambda() {
+  // With the compensation's lambda known the nut ends at +lambda+ (the
+  // backbone at 0), and the forward leg covers the whole play when that is
+  // longer than approach_mm.
+  {
+    Harness h;
+    h.homing.set_backlash_mm(4, 0.30f, 0.25f);
+    const Approach a = home_one(h, 4, 0.2f);
+    CHECK_NEAR(h.true_mm[4], 0.30f, 0.001);
+    CHECK_NEAR(h.homing.takeup_mm(4), 0.30f, 0.0f);
+    CHECK(a.final_forward_mm >= h.homing.approach_mm(4) - 0.002f);
+    CHECK_NEAR(h.homing.approach_mm(4), prof::kJoint[4].backlash_mm + 0.1f, 1e-6f);
+  }
+  {
+    Harness h;
+    h.homing.set_backlash_mm(7, 0.70f, 0.65f);  // more play than the profile's
+    const Approach a = home_one(h, 7, 0.0f);
+    CHECK_NEAR(h.true_mm[7], 0.70f, 0.001);
+    CHECK_NEAR(h.homing.approach_mm(7), 1.35f + prof::kHomingApproachMarginMm, 1e-6f);
+    CHECK(a.final_forward_mm >= 1.45f - 0.002f);
+  }
+  {
+    // The insertion stage has no take-up: it keeps its place.
+    Harness h;
+    h.homing.set_backlash_mm(9, 0.01f, 0.01f);
+    h.true_mm[9] = 12.0f;
+    CHECK_EQ(h.start(0x200), code::kOk);
+    h.run();
+    CHECK_NEAR(h.true_mm[9], 12.0f, 0.001);
+    CHECK_NEAR(h.homing.takeup_mm(9), 0.0f, 0.0f);
+  }
 }
 
 void expect_failure(Pot kind, uint8_t expect, HomingPhase fail_in_or_after) {
@@ -322,7 +404,9 @@ void test_timeout() {
   }
   CHECK_EQ(h.homing.joint(3).result, code::kHomingTimeout);
   const float v = prof::kJoint[3].max_speed_mm_s, a = prof::kJoint[3].max_accel_mm_s2;
-  const float plan = 1.0f / v + v / a + 0.1f;  // move + 50 ms settle + 50 ms verify
+  // Out to -approach_mm, forward to 0, 50 ms settle, 50 ms verify.
+  const float ap = h.homing.approach_mm(3);
+  const float plan = ((1.0f + ap) / v + v / a) + (ap / v + v / a) + 0.1f;
   const float expect_fail_t = offset_t + kDt + plan + prof::kHomingTimeoutMarginS;
   CHECK_NEAR(h.t, expect_fail_t, 0.003);
   CHECK(h.homing.joint(3).progress_pct < 100.0f);
@@ -431,6 +515,8 @@ int main() {
   test_clean_homing_all_joints();
   test_insertion_target();
   test_verification_excursion();
+  test_backbone_forward_approach();
+  test_backbone_takeup_from_lambda();
   test_faulty_pots();
   test_pot_outside_stroke();
   test_timeout();

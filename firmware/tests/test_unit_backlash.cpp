@@ -188,25 +188,44 @@ void test_not_applied_while_homing() {
   CHECK_NEAR(r.unit.backlash_offset_mm(0), 0.5f * prof::kJoint[0].backlash_mm, 1e-6f);
 
   // Homing again with the offset in force (READY -> HOMING, drives stay on):
-  // the applied offset goes back to zero at the bounded rate, not in a step.
+  // the applied offset goes back to zero at the bounded rate, not in a step,
+  // and at the end homing's take-up (nut at +lambda+, backbone at 0) is handed
+  // to the compensation without moving the nut.
   r.inject(r.node_control(TURBOT_CAN_NODE_CONTROL_COMMAND_STOP_CHOICE));
   r.step(50);
   CHECK(r.unit.state() == NodeState::kReady);
   r.inject(r.homing(0x001));
   float previous = r.unit.backlash_offset_mm(0);
-  float max_step = 0.0f;
+  float previous_command = r.unit.command_mm(0);
+  float max_step = 0.0f, max_command_step = 0.0f;
   bool saw_homing = false;
   for (int i = 0; i < 8000 && (i < 2 || r.unit.state() == NodeState::kHoming); ++i) {
     r.step();
-    saw_homing = saw_homing || r.unit.state() == NodeState::kHoming;
-    max_step = std::fmax(max_step, std::fabs(r.unit.backlash_offset_mm(0) - previous));
+    const bool homing = r.unit.state() == NodeState::kHoming;
+    saw_homing = saw_homing || homing;
+    if (homing) max_step = std::fmax(max_step, std::fabs(r.unit.backlash_offset_mm(0) - previous));
+    max_command_step =
+        std::fmax(max_command_step, std::fabs(r.unit.command_mm(0) - previous_command));
     previous = r.unit.backlash_offset_mm(0);
+    previous_command = r.unit.command_mm(0);
   }
+  const float v_step = prof::kJoint[0].max_speed_mm_s * kDt * 1.0001f;
   CHECK(saw_homing);
-  CHECK(max_step <= prof::kJoint[0].max_speed_mm_s * kDt * 1.0001f);
+  CHECK(max_step <= v_step);
+  CHECK(max_command_step <= v_step);
   CHECK(r.unit.state() == NodeState::kReady);
   CHECK_EQ(r.unit.faults().count(), 0);
-  CHECK_NEAR(r.unit.backlash_offset_mm(0), 0.0f, 0.0f);
+  const float lambda = 0.5f * prof::kJoint[0].backlash_mm;
+  CHECK_NEAR(r.unit.backlash_offset_mm(0), lambda, 1e-6f);
+  CHECK_NEAR(r.unit.setpoint_mm(0), 0.0f, 1e-5f);
+  CHECK_NEAR(r.unit.command_mm(0), lambda, 1e-5f);
+  // The first motion forward keeps the offset; the first backward one takes
+  // the play up on the other face.
+  CHECK(r.start());
+  CHECK(jog_and_settle(r, 0, 0.5f).reached);
+  CHECK_NEAR(r.unit.backlash_offset_mm(0), lambda, 1e-6f);
+  CHECK(jog_and_settle(r, 0, 0.2f).reached);
+  CHECK_NEAR(r.unit.backlash_offset_mm(0), -lambda, 1e-6f);
 }
 
 void test_nut_stays_inside_the_soft_limit() {

@@ -41,9 +41,10 @@ def test_homing(unit: sil.SilUnit) -> None:
     # sit in the actuation modules, seed 4.4.2.2; the bridge's play is
     # downstream), so homing references the nut: encoder at zero within
     # microns, the true nut within the pot's linearity (0.1 % of 12 / 14 mm).
-    # The backbone is wherever the play left it: within b/2 of the nut, and on
-    # the face the last homing move dragged it by when that move was longer
-    # than b/2 (the power-up side: homing ends moving toward zero).
+    # The backbone is within b/2 of the nut, and never on the backward face:
+    # homing ends every backbone with a forward approach over more than its
+    # play (compensation off here, so it stops wherever the lumen friction
+    # holds it on the way; tests/firmware/test_sil_homing_straight.py).
     for j in range(9):
         half_gap = 0.5 * joint_profile(j)["backlash_mm"]
         jp = joint_profile(j)
@@ -52,8 +53,7 @@ def test_homing(unit: sil.SilUnit) -> None:
         assert abs(unit.motor_side_mm(j) - unit.measured_mm(j)) <= linearity + 0.001, j
         gap = unit.backbone_mm(j) - unit.motor_side_mm(j)
         assert abs(gap) <= half_gap + 1e-6, j
-        if abs(POWER_UP_MM[j]) > half_gap:
-            assert gap == pytest.approx(math.copysign(half_gap, POWER_UP_MM[j]), abs=0.003), j
+        assert gap < half_gap - 0.05, j
     assert unit.backbone_mm(9) == pytest.approx(POWER_UP_MM[9], abs=1e-6)
     assert unit.measured_mm(9) == pytest.approx(POWER_UP_MM[9], abs=0.2)
 
@@ -83,7 +83,10 @@ def test_jog(unit: sil.SilUnit) -> None:
     unit.step(20)
     status = [f.signals for f in unit.recv("JOINT_STATUS") if f.signals["joint_index"] == 3]
     assert len(status) == 2
-    assert status[-1]["position_mm"] == pytest.approx(unit.measured_mm(3), abs=2e-5)
+    # Sent up to 10 ms ago: the encoder may have dithered by one count since.
+    jp = joint_profile(3)
+    count_mm = jp["lead_mm_per_rev"] / (jp["encoder_counts_per_motor_rev"] * jp["gear_ratio"])
+    assert status[-1]["position_mm"] == pytest.approx(unit.measured_mm(3), abs=count_mm + 1e-5)
     assert status[-1]["homed"] == 1 and status[-1]["enabled"] == 1
     assert status[-1]["target_reached"] == 1 and status[-1]["pot_encoder_ok"] == 1
     unit.send("JOINT_SETPOINT", joint_index=3, target_mm=0.0, speed_limit_mm_s=0.0)

@@ -37,6 +37,12 @@ Figures (simulated time unless marked otherwise):
 ``homing.time_s_all_joints``
     From the HOMING_COMMAND to READY with every joint homed and moved to straight (checked on
     the plant truth), worst of the 20 runs.
+``homing.true_bend_deg_max`` / ``..._compensated``
+    After homing, the plant's true bend |pi/2 - theta| of the worst segment, over 10 seeds
+    with power-up positions varied +-0.5 mm: with the compensation off (the default: every nut
+    ends on the forward face of its play, each backbone where the lumen friction stopped it),
+    and with the sign model's lambda+ = lambda- = half the play (what ``turbot calibrate
+    backlash`` identifies to ~5 um): the nuts end at +lambda+, the backbones at 0.
 
 Plots (matplotlib, Agg): ``core_tracking.png`` (the top-speed run) and ``core_homing.png``
 (one homing run) in ``out_dir``.
@@ -70,6 +76,8 @@ KEYS = (
     "homing.repeatability_um_sigma_max",
     "homing.accuracy_um_max",
     "homing.time_s_all_joints",
+    "homing.true_bend_deg_max",
+    "homing.true_bend_deg_max_compensated",
 )
 
 HALF_PI = math.pi / 2
@@ -281,6 +289,35 @@ def top_speed_tracking(
     return rms_truth, rms_enc
 
 
+def homing_straightness(seeds: int = 10) -> tuple[float, float]:
+    """Worst true segment bend after homing (deg): compensation off, then on."""
+    import random
+
+    worst = [0.0, 0.0]
+    for compensated in (False, True):
+        for seed in range(1, seeds + 1):
+            rng = random.Random(seed)
+            start = [x + rng.uniform(-0.5, 0.5) for x in POWER_UP_MM]
+            u = sil.SilUnit(seed=seed, initial_backbone_mm=start)
+            if compensated:
+                for j in range(BACKBONES):
+                    half_play = 0.5 * joint_profile(j)["backlash_mm"]
+                    u.write_param(P_BACKLASH_MODE + j, 1.0)
+                    u.write_param(P_LAMBDA_POS + j, half_play)
+                    u.write_param(P_LAMBDA_NEG + j, half_play)
+            if not u.home():
+                raise RuntimeError(f"homing seed {seed}: {u.state} {u.faults()}")
+            u.step(100)
+            psi = u.true_configuration()
+            bend = max(abs(math.degrees(HALF_PI - psi[2 * s])) for s in range(3))
+            worst[compensated] = max(worst[compensated], bend)
+    print(
+        f"  true bend after homing, worst segment: {worst[0]:.2f} deg (compensation off), "
+        f"{worst[1]:.2f} deg (lambda = half the play)"
+    )
+    return worst[0], worst[1]
+
+
 def homing_figures(out_dir: Path | None, seeds: int = 20) -> tuple[float, float, float]:
     """(repeatability sigma max, accuracy max, time max) in mm, mm, s."""
     errors: list[list[float]] = [[] for _ in range(JOINTS)]
@@ -300,8 +337,8 @@ def homing_figures(out_dir: Path | None, seeds: int = 20) -> tuple[float, float,
             raise RuntimeError(f"homing seed {seed}: {u.state} {u.faults()}")
         times.append((u.ticks - t0) * sil.TICK_S)
         # Homing references the nuts (the pots read them): nuts straight, each
-        # backbone somewhere in its play (b/2 either side; the first motion
-        # takes the slack up).
+        # backbone in its play (the compensation is off here: homing leaves
+        # every nut on the forward face, homing.h).
         straight = all(
             abs(u.motor_side_mm(j)) < 0.05
             and abs(u.backbone_mm(j) - u.motor_side_mm(j))
@@ -410,6 +447,9 @@ def run(out_dir: str | os.PathLike[str] | None = "out/bench") -> dict[str, float
     figures["homing.repeatability_um_sigma_max"] = sigma * 1e3
     figures["homing.accuracy_um_max"] = accuracy * 1e3
     figures["homing.time_s_all_joints"] = t_max
+    bend_off, bend_comp = homing_straightness()
+    figures["homing.true_bend_deg_max"] = bend_off
+    figures["homing.true_bend_deg_max_compensated"] = bend_comp
     for key in KEYS:
         print(f"  {key} = {figures[key]:.6g}")
     return figures
