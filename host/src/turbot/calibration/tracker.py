@@ -29,19 +29,19 @@ UDP packet, version 1: one datagram per sample, 80 bytes, little-endian, no padd
     68     8    reserved (zero)
     76     4    uint32    CRC-32 (IEEE 802.3, zlib.crc32) of bytes 0..75
 
-A datagram that is malformed (length, magic, version, reserved bits, CRC) is
-dropped and counted; its sequence number is not trusted. Freshness is judged
-on the receive time (the local clock), not on the sender's timestamp.
+Bytes 0..11 and the CRC are the framing this stream shares with the
+teleoperation master's (:mod:`turbot.udp_packet`). A datagram that is
+malformed (length, magic, version, CRC, reserved bits) is dropped and counted;
+its sequence number is not trusted. Freshness is judged on the receive time
+(the local clock), not on the sender's timestamp.
 """
 
 from __future__ import annotations
 
 import math
 import socket
-import struct
 import threading
 import time
-import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -49,6 +49,7 @@ from typing import Protocol
 import numpy as np
 
 from turbot.exitcodes import ExitCode, UserError
+from turbot.udp_packet import PacketFormat, seq_newer
 
 HALF_PI = 0.5 * math.pi
 NAMES = ("theta1", "delta1", "theta2", "delta2", "theta3", "delta3")
@@ -167,33 +168,19 @@ class SilTracker:
 MAGIC = b"TBTK"
 VERSION = 1
 FLAG_FIX = 0x0001
-_BODY = struct.Struct("<4sHHId6d8x")
-_CRC = struct.Struct("<I")
-PACKET_SIZE = _BODY.size + _CRC.size  # 80
+# After the shared header: sender time, psi (6), 8 reserved bytes.
+FORMAT = PacketFormat("tracker packet", MAGIC, VERSION, FLAG_FIX, "d6d8x")
+PACKET_SIZE = FORMAT.size  # 80
 DEFAULT_PORT = 5126
 
 
 def pack_tracker_packet(seq: int, t_s: float, psi: np.ndarray, fix: bool = True) -> bytes:
-    body = _BODY.pack(
-        MAGIC, VERSION, FLAG_FIX if fix else 0, seq & 0xFFFFFFFF, float(t_s), *map(float, psi)
-    )
-    return body + _CRC.pack(zlib.crc32(body) & 0xFFFFFFFF)
+    return FORMAT.pack(FLAG_FIX if fix else 0, seq, float(t_s), *map(float, psi))
 
 
 def unpack_tracker_packet(data: bytes) -> tuple[int, float, np.ndarray, bool]:
     """(seq, sender time, psi, fix); ValueError naming what is wrong."""
-    if len(data) != PACKET_SIZE:
-        raise ValueError(f"tracker packet of {len(data)} bytes, {PACKET_SIZE} expected")
-    body, (crc,) = data[: _BODY.size], _CRC.unpack(data[_BODY.size :])
-    if zlib.crc32(body) & 0xFFFFFFFF != crc:
-        raise ValueError("tracker packet CRC mismatch")
-    magic, version, flags, seq, t_s, *psi = _BODY.unpack(body)
-    if magic != MAGIC:
-        raise ValueError(f"not a tracker packet (magic {magic!r})")
-    if version != VERSION:
-        raise ValueError(f"tracker packet version {version}, {VERSION} expected")
-    if flags & ~FLAG_FIX:
-        raise ValueError(f"tracker packet with reserved flag bits 0x{flags:04X}")
+    flags, seq, (t_s, *psi) = FORMAT.unpack(data)
     return seq, t_s, np.array(psi, dtype=float), bool(flags & FLAG_FIX)
 
 
@@ -259,7 +246,7 @@ class UdpTracker:
                 self.rejected += 1
             return
         with self._lock:
-            if self._last_seq is not None and not 0 < (seq - self._last_seq) % 2**32 < 2**31:
+            if self._last_seq is not None and not seq_newer(seq, self._last_seq):
                 self.dropped += 1
                 return
             self._last_seq = seq

@@ -14,76 +14,58 @@ Packet format, version 1: one datagram per sample, 88 bytes, little-endian, no p
     76     8    float64   gripper opening angle, rad (informational)
     84     4    uint32    CRC-32 (IEEE 802.3, zlib.crc32) of bytes 0..83
 
-A datagram is rejected with a ValueError naming the reason, and the source's state is
-left unchanged, when: its length is not 88; the magic or version differ; reserved flag
-bits are set; the CRC does not match; a number is not finite; the quaternion norm is off
-1 by more than 1e-3.  A valid sample whose sequence number is not newer than the last
-accepted one (serial-number arithmetic, so wrap-around is fine) is a duplicate or was
-reordered: it is dropped and counted, not an error.  A sample older than ``timeout_s``
-(receive time, local clock) is stale: :meth:`UdpMasterSource.read` then returns None and
-the teleoperation loop disengages.
+Bytes 0..11 and the CRC are the framing this stream shares with the tracker's
+(:mod:`turbot.udp_packet`).  A datagram is rejected with a ValueError naming the reason,
+and the source's state is left unchanged, when: its length is not 88; the magic or version
+differ; the CRC does not match; reserved flag bits are set; a number is not finite; the
+quaternion norm is off 1 by more than 1e-3.  A valid sample whose sequence number is not
+newer than the last accepted one (serial-number arithmetic, so wrap-around is fine) is a
+duplicate or was reordered: it is dropped and counted, not an error.  A sample older than
+``timeout_s`` (receive time, local clock) is stale: :meth:`UdpMasterSource.read` then
+returns None and the teleoperation loop disengages.
 """
 
 from __future__ import annotations
 
 import math
 import socket
-import struct
 import time
-import zlib
 from collections.abc import Callable
 
 import numpy as np
+
+from turbot.udp_packet import PacketFormat, seq_newer
 
 from .sources import MasterSample
 
 MAGIC = b"TBMS"
 VERSION = 1
 FLAG_GRIPPER_CLOSED = 0x0001
-_BODY = struct.Struct("<4sHHId3d4dd")
-_CRC = struct.Struct("<I")
-PACKET_SIZE = _BODY.size + _CRC.size  # 88
+# After the shared header: sender time, position (3), quaternion (4), gripper angle.
+FORMAT = PacketFormat("master packet", MAGIC, VERSION, FLAG_GRIPPER_CLOSED, "d3d4dd")
+PACKET_SIZE = FORMAT.size  # 88
 DEFAULT_PORT = 5125
 STREAM_RATE_HZ = 125.0
 
 
 def pack_master_packet(sample: MasterSample) -> bytes:
     """Encode a sample (what a master-side sender does)."""
-    flags = FLAG_GRIPPER_CLOSED if sample.gripper_closed else 0
-    body = _BODY.pack(
-        MAGIC,
-        VERSION,
-        flags,
-        sample.seq & 0xFFFFFFFF,
+    return FORMAT.pack(
+        FLAG_GRIPPER_CLOSED if sample.gripper_closed else 0,
+        sample.seq,
         float(sample.t_s),
         *(float(x) for x in sample.position_mm),
         *(float(x) for x in sample.quaternion_wxyz),
         float(sample.gripper_angle_rad),
     )
-    return body + _CRC.pack(zlib.crc32(body) & 0xFFFFFFFF)
 
 
 def parse_master_packet(data: bytes) -> MasterSample:
     """Decode and validate one datagram (format in the module docstring)."""
-    if len(data) != PACKET_SIZE:
-        raise ValueError(f"master packet: expected {PACKET_SIZE} bytes, got {len(data)}")
-    body = bytes(data[: _BODY.size])
-    fields = _BODY.unpack(body)
-    magic, version, flags, seq, t_s = fields[:5]
-    if magic != MAGIC:
-        raise ValueError(f"master packet: bad magic {magic!r}, expected {MAGIC!r}")
-    if version != VERSION:
-        raise ValueError(f"master packet: unsupported version {version}, expected {VERSION}")
-    if flags & ~FLAG_GRIPPER_CLOSED:
-        raise ValueError(f"master packet: reserved flag bits set (flags=0x{flags:04x})")
-    (crc,) = _CRC.unpack(bytes(data[_BODY.size :]))
-    if crc != zlib.crc32(body) & 0xFFFFFFFF:
-        raise ValueError("master packet: CRC mismatch")
-    numbers = fields[4:]
+    flags, seq, numbers = FORMAT.unpack(data)
     if not all(math.isfinite(x) for x in numbers):
         raise ValueError("master packet: non-finite number")
-    pos = np.array(fields[5:8])
-    quat = np.array(fields[8:12])
+    t_s, pos, quat, angle = numbers[0], np.array(numbers[1:4]), np.array(numbers[4:8]), numbers[8]
     norm = float(np.linalg.norm(quat))
     if abs(norm - 1.0) > 1e-3:
         raise ValueError(f"master packet: quaternion norm {norm:.6f} is not 1")
@@ -93,14 +75,8 @@ def parse_master_packet(data: bytes) -> MasterSample:
         position_mm=pos,
         quaternion_wxyz=quat / norm,
         gripper_closed=bool(flags & FLAG_GRIPPER_CLOSED),
-        gripper_angle_rad=fields[12],
+        gripper_angle_rad=angle,
     )
-
-
-def _newer(seq: int, last: int) -> bool:
-    """Serial-number comparison (RFC 1982) on 32 bits."""
-    diff = (seq - last) & 0xFFFFFFFF
-    return 0 < diff < 0x80000000
 
 
 class UdpMasterSource:
@@ -144,7 +120,7 @@ class UdpMasterSource:
         Returns the sample if it became the latest, None if it was not newer.
         """
         sample = parse_master_packet(datagram)
-        if self.latest is not None and not _newer(sample.seq, self.latest.seq):
+        if self.latest is not None and not seq_newer(sample.seq, self.latest.seq):
             self.dropped_old += 1
             return None
         self.latest = sample
