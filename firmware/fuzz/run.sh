@@ -9,7 +9,8 @@
 # $BUILD/work/crash-<fuzzer>-*. Prints per fuzzer:
 #   fuzz.execs_<name> N
 #   fuzz.crashes_<name> N
-# and exits non-zero if any fuzzer crashed (or failed to run).
+# and exits non-zero if any fuzzer crashed (or failed to run). The loop is
+# tools/fuzz_each.sh, shared with host/fuzz/run.sh.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -31,27 +32,9 @@ if [[ "${1:-}" == "--corpus" ]]; then
   exit 0
 fi
 
-SECONDS_EACH="${1:-600}"
-failed=0
-for f in $FUZZERS; do
-  work="$BUILD/work/$f"
-  mkdir -p "$work"
-  log="$BUILD/work/$f.log"
-  rc=0
-  # -rss_limit_mb: the default 2 GiB is fine; -timeout 10 s catches a hang
-  # (one input is bounded to a few thousand ticks, far below that).
-  "$BUILD/$f" -max_total_time="$SECONDS_EACH" -print_final_stats=1 -timeout=10 \
-    -artifact_prefix="$BUILD/work/crash-$f-" "$work" "$ROOT/firmware/fuzz/corpus/$f" \
-    >"$log" 2>&1 || rc=$?
-  execs="$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)"
-  crashes=0
-  if [[ $rc -ne 0 ]]; then
-    crashes=1  # libFuzzer stops at the first crash
-    failed=1
-    echo "== $f FAILED (exit $rc), tail of $log:" >&2
-    tail -40 "$log" >&2
-  fi
-  echo "fuzz.execs_$f ${execs:-0}"
-  echo "fuzz.crashes_$f $crashes"
-done
-exit $failed
+# shellcheck source=SCRIPTDIR/../../tools/fuzz_each.sh
+source "$ROOT/tools/fuzz_each.sh"
+fuzz_command() { "$BUILD/$1" "${@:2}"; }
+fuzz_key() { echo "fuzz.$2_$1"; }
+# shellcheck disable=SC2086  # FUZZERS is a space-separated list
+fuzz_each "${1:-600}" "$BUILD/work" "$ROOT/firmware/fuzz/corpus" $FUZZERS

@@ -9,7 +9,8 @@
 #   fuzz.host_<name>.execs N
 #   fuzz.host_<name>.crashes N
 # and exits non-zero if any harness found something (or failed to run).
-# A finding goes to host/fuzz/regressions/<harness>/ with its fix.
+# A finding goes to host/fuzz/regressions/<harness>/ with its fix. The loop is
+# tools/fuzz_each.sh, shared with firmware/fuzz/run.sh.
 set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -24,24 +25,9 @@ if [[ "${1:-}" == "--corpus" ]]; then
   exit 0
 fi
 
-SECONDS_EACH="${1:-600}"
-failed=0
-mkdir -p "$WORK"
-for h in $HARNESSES; do
-  mkdir -p "$WORK/$h"
-  log="$WORK/$h.log"
-  rc=0
-  "$PY" "$HERE/atheris_$h.py" -max_total_time="$SECONDS_EACH" -print_final_stats=1 -timeout=10 \
-    -artifact_prefix="$WORK/crash-$h-" "$WORK/$h" "$HERE/corpus/$h" >"$log" 2>&1 || rc=$?
-  execs="$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)"
-  crashes=0
-  if [[ $rc -ne 0 ]]; then
-    crashes=1  # atheris stops at the first finding
-    failed=1
-    echo "== $h FAILED (exit $rc), tail of $log:" >&2
-    tail -40 "$log" >&2
-  fi
-  echo "fuzz.host_$h.execs ${execs:-0}"
-  echo "fuzz.host_$h.crashes $crashes"
-done
-exit $failed
+# shellcheck source=SCRIPTDIR/../../tools/fuzz_each.sh
+source "$ROOT/tools/fuzz_each.sh"
+fuzz_command() { "$PY" "$HERE/atheris_$1.py" "${@:2}"; }
+fuzz_key() { echo "fuzz.host_$1.$2"; }
+# shellcheck disable=SC2086  # HARNESSES is a space-separated list
+fuzz_each "${1:-600}" "$WORK" "$HERE/corpus" $HARNESSES
