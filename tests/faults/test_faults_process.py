@@ -16,6 +16,8 @@ and the bus run SCHED_FIFO where permitted, which makes this rare.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from turbot import faultlab as fl
@@ -39,6 +41,23 @@ def retried(rig, case):
     for n in notes:
         print("retried:", n)
     return result
+
+
+def test_a_rig_failing_half_way_through_its_start_leaves_nothing_running() -> None:
+    started = {}
+
+    class FailsOnItsLastStep(fl.ProcessRig):
+        def lighten(self) -> None:  # after the unit, bus, supervisor and bus control
+            started.update(fw=self.sim.firmware, server=self.sim.server.proc, sup=self.sup)
+            raise RuntimeError("injected: the unit did not take its telemetry periods")
+
+    policy = os.sched_getscheduler(0)
+    with pytest.raises(RuntimeError, match="injected"), FailsOnItsLastStep():
+        pass
+    assert started["fw"].poll() is not None, "turbot-fw still running"
+    assert started["server"].poll() is not None, "the sim bus server still running"
+    assert not any(t.is_alive() for t in started["sup"]._threads), "supervisor threads"
+    assert os.sched_getscheduler(0) == policy  # SCHED_FIFO given back
 
 
 @pytest.fixture(scope="module")

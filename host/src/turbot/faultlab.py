@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import math
 from dataclasses import dataclass, field
+from typing import Self
 
 import numpy as np
 
@@ -409,29 +410,47 @@ class ProcessRig:
         self.bus = None
         self.sup = None
         self.ctl = None
-        self._fifo = None
+        self._resources: contextlib.ExitStack | None = None
 
-    def __enter__(self) -> ProcessRig:
+    def _make_supervisor(self, bus):
+        """The host side of the rig, not started yet (ObservedRig's is a
+        passive observer)."""
+        from turbot.supervisor import Supervisor
+
+        return Supervisor(bus, heartbeat_hz=self.heartbeat_hz)
+
+    def __enter__(self) -> Self:
         import can
 
         from turbot.realtime import fifo_while
         from turbot.simulation import SimulatedUnit, _sim_can
-        from turbot.supervisor import Supervisor
 
-        self.sim = SimulatedUnit(seed=self.seed).start()
-        # The host streams from this process: SCHED_FIFO like the CLI (the
-        # supervisor's threads started below inherit it).
-        self._fifo = fifo_while()
-        self._fifo.__enter__()
-        self.bus = can.Bus(**self.sim.bus_kwargs())
-        self.sup = Supervisor(self.bus, heartbeat_hz=self.heartbeat_hz).start()
-        _sim_can()
-        from sim_can.control import Client
+        # Each resource is released in reverse order on __exit__, and at once
+        # if a later step fails (no turbot-fw, bus server or thread left).
+        with contextlib.ExitStack() as resources:
+            self.sim = resources.enter_context(SimulatedUnit(seed=self.seed))
+            # The host streams (or, observing, must keep up with the telemetry)
+            # from this process: SCHED_FIFO like the CLI. The supervisor's
+            # threads started below, and the CLI hosts a rig starts, inherit it.
+            resources.enter_context(fifo_while())
+            self.bus = resources.enter_context(can.Bus(**self.sim.bus_kwargs()))
+            self.sup = resources.enter_context(self._make_supervisor(self.bus))
+            _sim_can()
+            from sim_can.control import Client
 
-        self.ctl = Client(self.sim.server.host, self.sim.server.port)
-        self.sup.wait_for_unit(5.0)
-        self.lighten()
+            self.ctl = Client(self.sim.server.host, self.sim.server.port)
+            resources.callback(self._release_bus_faults)
+            self.sup.wait_for_unit(5.0)
+            self.lighten()
+            self._resources = resources.pop_all()
         return self
+
+    def _release_bus_faults(self) -> None:
+        """No drop nor babble left on the bus server; its control connection closed."""
+        with _suppress(Exception):
+            self.ctl.fault(drop=0.0)
+            self.ctl.babble_off()
+            self.ctl.close()
 
     def lighten(self) -> None:
         """Telemetry at 50 Hz instead of 100 Hz (a parameter of the unit).
@@ -448,18 +467,9 @@ class ProcessRig:
             self.sup.param("WRITE", param_by_name(name).id, TELEMETRY_PERIOD_MS, timeout_s=2.0)
 
     def __exit__(self, *exc: object) -> None:
-        with _suppress(Exception):
-            self.ctl.fault(drop=0.0)
-            self.ctl.babble_off()
-            self.ctl.close()
-        if self.sup is not None:
-            self.sup.close()
-        if self.bus is not None:
-            self.bus.shutdown()
-        if self._fifo is not None:
-            self._fifo.__exit__(None, None, None)
-        if self.sim is not None:
-            self.sim.stop()
+        resources, self._resources = self._resources, None
+        if resources is not None:
+            resources.close()
 
     def home(self) -> None:
         from turbot.cli.home_cmd import home
@@ -759,26 +769,8 @@ class ObservedRig(ProcessRig):
     a second session id on the bus would itself be a host restart to the
     unit); commanding hosts are `turbot` CLI subprocesses."""
 
-    def __enter__(self) -> ObservedRig:
-        import can
-
-        from turbot.realtime import fifo_while
-        from turbot.simulation import SimulatedUnit, _sim_can
-
-        self.sim = SimulatedUnit(seed=self.seed).start()
-        # The observer must keep up with the telemetry: SCHED_FIFO like a host
-        # (its threads and the CLI hosts it starts inherit it).
-        self._fifo = fifo_while()
-        self._fifo.__enter__()
-        self.bus = can.Bus(**self.sim.bus_kwargs())
-        self.sup = observer_class()(self.bus, heartbeat_hz=0.0).start()
-        _sim_can()
-        from sim_can.control import Client
-
-        self.ctl = Client(self.sim.server.host, self.sim.server.port)
-        self.sup.wait_for_unit(5.0)
-        self.lighten()
-        return self
+    def _make_supervisor(self, bus):
+        return observer_class()(bus, heartbeat_hz=0.0)
 
     def cli_env(self) -> dict[str, str]:
         import json
