@@ -21,13 +21,21 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Self
+from typing import TYPE_CHECKING, Self
 
 import numpy as np
 
 from turbot import profile as prof
 from turbot.profile import JOINT_COUNT
+
+if TYPE_CHECKING:
+    import subprocess
+    import threading
+    from pathlib import Path
+
+    from turbot.supervisor import SetpointStreamer
 
 HALF_PI = math.pi / 2
 STREAM_HZ = 250.0
@@ -815,21 +823,52 @@ def code_of(name: str) -> int:
     return {v: k for k, v in Codec().choices("COMMAND_RESULT", "result").items()}[name]
 
 
-def _stream_in_background(rig: ProcessRig, duration_s: float = 3.0):
-    """START, then stream the demo trajectory from the measured configuration
-    in a thread; returns (streamer, thread, stop event, seconds from now to
-    the trajectory's fastest instant)."""
-    import threading
-    import time
-
+def _enable_demo(rig: ProcessRig, duration_s: float = 3.0):
+    """START (from READY), then the demo trajectory from the measured
+    configuration (a ramp to its start first)."""
     from turbot.cli.motion import measured_configuration
-    from turbot.supervisor import NodeState, SetpointStreamer
+    from turbot.supervisor import NodeState
 
     sup = rig.sup
     if sup.status.state == NodeState.READY:
         sup.node_control("START")
     sup.wait_state([NodeState.ENABLED], 1.0)
-    traj = demo_trajectory(duration_s, measured_configuration(sup))
+    return demo_trajectory(duration_s, measured_configuration(sup))
+
+
+@dataclass
+class BackgroundStream:
+    """The demo trajectory streamed from a thread by a SetpointStreamer."""
+
+    streamer: SetpointStreamer
+    faults_before: int  # len(sup.faults) before START: the faults the case raised follow
+    refusals_before: int  # len(sup.refusals), likewise
+    fastest_at: float  # monotonic time of the trajectory's fastest instant
+    _thread: threading.Thread = field(repr=False)
+    _stop: threading.Event = field(repr=False)
+
+    def stop(self) -> float:
+        """The host falls silent: ask the streamer to stop and wait for its
+        thread. Returns when it was asked (monotonic), before the join."""
+        import time
+
+        self._stop.set()
+        asked = time.monotonic()
+        self._thread.join()
+        return asked
+
+
+def _stream_in_background(rig: ProcessRig, duration_s: float = 3.0) -> BackgroundStream:
+    """START, then stream the demo trajectory from the measured configuration
+    in a thread."""
+    import threading
+    import time
+
+    from turbot.supervisor import SetpointStreamer
+
+    sup = rig.sup
+    faults_before, refusals_before = len(sup.faults), len(sup.refusals)
+    traj = _enable_demo(rig, duration_s)
     # sin^2 bend: fastest at a quarter of the trajectory proper.
     fastest_at = time.monotonic() + traj.duration_s - duration_s + duration_s / 4
     streamer = SetpointStreamer(sup, STREAM_HZ)
@@ -840,7 +879,80 @@ def _stream_in_background(rig: ProcessRig, duration_s: float = 3.0):
         daemon=True,
     )
     th.start()
-    return streamer, th, stop, fastest_at
+    return BackgroundStream(streamer, faults_before, refusals_before, fastest_at, th, stop)
+
+
+@contextlib.contextmanager
+def streaming_at_speed(rig: ProcessRig, what: str) -> Iterator[BackgroundStream]:
+    """The preamble of every in-process streaming case: stream the demo
+    trajectory in the background, wait for its fastest instant, and check
+    the unit is still ENABLED with no new fault (Disturbed otherwise: the
+    machine spoiled the run before `what` was injected). The body injects
+    its fault; the host falls silent where the block ends (also when the
+    body raises), or earlier at stream.stop()."""
+    stream = _stream_in_background(rig)
+    try:
+        _sleep_until(stream.fastest_at)
+        ensure_streaming(rig, stream.faults_before, what)
+        yield stream
+    finally:
+        stream.stop()
+
+
+@contextlib.contextmanager
+def cli_moving(
+    rig: ObservedRig, duration_s: float, groups: int, what: str
+) -> Iterator[tuple[subprocess.Popen[str], Path]]:
+    """The preamble of every CLI host case: a `turbot move` of the demo
+    trajectory (duration_s, saved to a temporary CSV) in a CLI subprocess,
+    until the observer has heard `groups` of its configuration groups (30 s
+    at the most). Disturbed when the move ended before that (the machine
+    spoiled the run before `what`). Yields (the process, the CSV path); the
+    process is killed on the way out if it still runs."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from turbot.trajectories import save_csv
+
+    sup = rig.sup
+    path = Path(tempfile.mkdtemp(prefix="turbot-faults-")) / "demo.csv"
+    save_csv(demo_trajectory(duration_s), path)
+    n0 = len(sup.groups)
+    p = rig.turbot_popen("move", str(path))
+    try:
+        deadline = time.monotonic() + 30.0
+        while len(sup.groups) - n0 < groups and time.monotonic() < deadline:
+            if p.poll() is not None:
+                break
+            time.sleep(0.01)
+        if p.poll() is not None:
+            _, err = p.communicate()
+            raise Disturbed(f"turbot move ended before the {what}: {err.strip()}")
+        yield p, path
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+
+
+def excursion_bounds_mm() -> np.ndarray:
+    """Per joint, how far it may be found from its last position heard before
+    a fault: the stop distance bound plus the telemetry's age."""
+    return np.array(
+        [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
+    )
+
+
+def _fault_names(sup, since: int) -> list[str]:
+    """The active FAULT_REPORTs heard since sup.faults[since], by name."""
+    codes = sup.codec.choices("COMMAND_RESULT", "result")
+    return [codes.get(f.code, str(f.code)) for f in sup.faults[since:] if f.active]
+
+
+def _heartbeat_fault(sup) -> str:
+    """UNIT_HEARTBEAT.fault_code (the first latched fault), by name."""
+    return sup.codec.choices("COMMAND_RESULT", "result").get(sup.status.fault_code, "?")
 
 
 class Disturbed(RuntimeError):  # noqa: N818 - reads as a sentence
@@ -960,36 +1072,23 @@ def total_loss(rig: ProcessRig, cut_s: float = 0.6) -> TotalLoss:
     import time
 
     sup = rig.sup
-    faults_before = len(sup.faults)
-    _, th, stop, fastest_at = _stream_in_background(rig)
-    _sleep_until(fastest_at)
-    try:
-        ensure_streaming(rig, faults_before, "total loss")
-    except Disturbed:
-        stop.set()
-        th.join()
-        raise
-    rig.ctl.fault(drop=1.0)
-    t_cut = time.monotonic()
-    time.sleep(cut_s)
-    rig.ctl.fault(drop=0.0)
-    t_back = time.monotonic()
-    sup.wait_for(lambda: sup.status.last_heartbeat > t_back + 0.05, 1.0)
-    time.sleep(0.2)  # a few rounds of JOINT_STATUS at rest
-    stop.set()
-    th.join()
+    with streaming_at_speed(rig, "total loss"):
+        rig.ctl.fault(drop=1.0)
+        t_cut = time.monotonic()
+        time.sleep(cut_s)
+        rig.ctl.fault(drop=0.0)
+        t_back = time.monotonic()
+        sup.wait_for(lambda: sup.status.last_heartbeat > t_back + 0.05, 1.0)
+        time.sleep(0.2)  # a few rounds of JOINT_STATUS at rest
     before = _latest_before(sup.telemetry, t_cut)
     rest = sup.telemetry.latest_position_mm.copy()
-    bound = np.array(
-        [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
-    )
     t0 = t_cut - 0.5
     ts, rows = _trace(sup.telemetry, t0)
     return TotalLoss(
-        first_fault=sup.codec.choices("COMMAND_RESULT", "result").get(sup.status.fault_code, "?"),
+        first_fault=_heartbeat_fault(sup),
         state=sup.state_name(),
         excursion_mm=np.abs(rest - before),
-        bound_mm=bound,
+        bound_mm=excursion_bounds_mm(),
         trace_t_s=ts,
         trace_mm=rows,
         cut_t_s=t_cut - t0,
@@ -1022,22 +1121,13 @@ def silent_cut(rig: ProcessRig, window_ms: float = 30.0) -> SilentCut:
     import time
 
     sup = rig.sup
-    faults_before = len(sup.faults)
-    streamer, th, stop, fastest_at = _stream_in_background(rig)
-    _sleep_until(fastest_at)
-    try:
-        ensure_streaming(rig, faults_before, "cut")
-    except Disturbed:
-        stop.set()
-        th.join()
-        raise
-    t_drop = time.monotonic()
-    rig.ctl.fault(drop=1.0)
-    stop.set()
-    t_cut = time.monotonic()
-    th.join()
+    with streaming_at_speed(rig, "cut") as stream:
+        t_drop = time.monotonic()
+        rig.ctl.fault(drop=1.0)
+        t_cut = stream.stop()
+    faults_before = stream.faults_before
     # The last group that reached the unit: the last one sent before the drop.
-    t_last = max((t for t in streamer.sent_t if t < t_drop), default=t_drop)
+    t_last = max((t for t in stream.streamer.sent_t if t < t_drop), default=t_drop)
     time.sleep(max(0.0, window_ms * 1e-3 - (time.monotonic() - t_cut)))
     rig.ctl.fault(drop=0.0)
     code = code_of("WATCHDOG_TIMEOUT")
@@ -1070,22 +1160,12 @@ def bus_off(rig: ProcessRig, off_ms: float = 300.0) -> BusOffRun:
     import time
 
     sup = rig.sup
-    faults_before = len(sup.faults)
-    _, th, stop, fastest_at = _stream_in_background(rig)
-    _sleep_until(fastest_at)
-    try:
-        ensure_streaming(rig, faults_before, "bus-off")
-    except Disturbed:
-        stop.set()
-        th.join()
-        raise
     node = f"turbot-fw-{rig.sim.node_id}"
-    uptime_before = sup.status.uptime_s
-    rig.ctl.bus_off(node, 0)
-    t_off = time.monotonic()
-    time.sleep(off_ms * 1e-3)
-    stop.set()
-    th.join()
+    with streaming_at_speed(rig, "bus-off") as stream:
+        uptime_before = sup.status.uptime_s
+        rig.ctl.bus_off(node, 0)
+        t_off = time.monotonic()
+        time.sleep(off_ms * 1e-3)
     rig.ctl.recover(node)
     t_rec = time.monotonic()
     # The first unit frame after the recovery, by polling the frame counts
@@ -1102,19 +1182,15 @@ def bus_off(rig: ProcessRig, off_ms: float = 300.0) -> BusOffRun:
     state_after = sup.state_name()
     before = _latest_before(sup.telemetry, t_off)
     rest = sup.telemetry.latest_position_mm.copy()
-    codes = sup.codec.choices("COMMAND_RESULT", "result")
-    fault_codes = [codes.get(f.code, str(f.code)) for f in sup.faults[faults_before:] if f.active]
+    fault_codes = _fault_names(sup, stream.faults_before)
     uptime_ok = sup.status.uptime_s > uptime_before and not sup.status.restarts
-    first_fault = codes.get(sup.status.fault_code, "?")
+    first_fault = _heartbeat_fault(sup)
     cleared = "?"
     with contextlib.suppress(Exception):
         sup.node_control("CLEAR_FAULTS")
         t_clear = time.monotonic()
         sup.wait_for(lambda: sup.status.last_heartbeat > t_clear, 1.0)
         cleared = sup.state_name()
-    bound = np.array(
-        [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
-    )
     return BusOffRun(
         fault_codes,
         first_fault,
@@ -1123,7 +1199,7 @@ def bus_off(rig: ProcessRig, off_ms: float = 300.0) -> BusOffRun:
         (heard_at - t_rec) * 1e3,
         uptime_ok,
         np.abs(rest - before),
-        bound,
+        excursion_bounds_mm(),
     )
 
 
@@ -1160,30 +1236,22 @@ def process_estop(rig: ProcessRig) -> EstopProcess:
     from turbot.supervisor import NodeState, SetpointStreamer
 
     sup = rig.sup
-    faults_before = len(sup.faults)
-    refusals_before = len(sup.refusals)
-    _, th, stop, fastest_at = _stream_in_background(rig)
-    _sleep_until(fastest_at)
-    try:
-        ensure_streaming(rig, faults_before, "e-stop")
-    except Disturbed:
-        stop.set()
-        th.join()
-        raise
     code = code_of("ESTOP")
-    t_sent = time.monotonic()
-    sup.estop()
-    sup.wait_for(lambda: any(f.code == code for f in sup.faults[faults_before:]), 1.0)
-    report = next((f for f in sup.faults[faults_before:] if f.code == code), None)
-    wall = (report.time - t_sent) * 1e3 if report else math.nan
-    time.sleep(0.05)
-    t_frozen = time.monotonic()
-    time.sleep(0.3)  # the host streams on, e-stop or not
-    stop.set()
-    th.join()
+    with streaming_at_speed(rig, "e-stop") as stream:
+        since = stream.faults_before
+        t_sent = time.monotonic()
+        sup.estop()
+        sup.wait_for(lambda: any(f.code == code for f in sup.faults[since:]), 1.0)
+        report = next((f for f in sup.faults[since:] if f.code == code), None)
+        wall = (report.time - t_sent) * 1e3 if report else math.nan
+        time.sleep(0.05)
+        t_frozen = time.monotonic()
+        time.sleep(0.3)  # the host streams on, e-stop or not
     moved_estop = _max_motion_since(sup.telemetry, t_frozen)
     refused = sum(
-        1 for r in sup.refusals[refusals_before:] if int(r["result"]) == code_of("ESTOP_ACTIVE")
+        1
+        for r in sup.refusals[stream.refusals_before :]
+        if int(r["result"]) == code_of("ESTOP_ACTIVE")
     )
     state = sup.state_name()
     sup.node_control("ESTOP_RELEASE")
@@ -1224,37 +1292,22 @@ class HostKill:
 def host_killed(rig: ObservedRig, groups_before_kill: int = 500) -> HostKill:
     """SIGKILL a `turbot move` mid-motion; a new `turbot` host clears the fault
     and streams again."""
-    import tempfile
     import time
-    from pathlib import Path
 
     from turbot.kinematics.joint_map import joint_positions
-    from turbot.trajectories import save_csv
 
     sup = rig.sup
     faults_before = len(sup.faults)
-    n0 = len(sup.groups)
     # The demo trajectory (insertion 0.5 mm out of the sheath), long enough
     # to be killed in the middle of it.
-    path = Path(tempfile.mkdtemp(prefix="turbot-faults-")) / "demo.csv"
-    save_csv(demo_trajectory(8.0), path)
-    p = rig.turbot_popen("move", str(path))
-    deadline = time.monotonic() + 30.0
-    while len(sup.groups) - n0 < groups_before_kill and time.monotonic() < deadline:
-        if p.poll() is not None:
-            break
-        time.sleep(0.01)
-    if p.poll() is not None:
-        _, err = p.communicate()
-        raise Disturbed(f"turbot move ended before the kill: {err.strip()}")
-    p.kill()
-    t_kill = time.monotonic()
-    p.communicate()
+    with cli_moving(rig, 8.0, groups_before_kill, "kill") as (p, path):
+        p.kill()
+        t_kill = time.monotonic()
+        p.communicate()
     before = _latest_before(sup.telemetry, t_kill)
     time.sleep(1.0)  # beyond the heartbeat timeout: the unit has decided
     rest = sup.telemetry.latest_position_mm.copy()
-    codes = sup.codec.choices("COMMAND_RESULT", "result")
-    fault_codes = [codes.get(f.code, str(f.code)) for f in sup.faults[faults_before:] if f.active]
+    fault_codes = _fault_names(sup, faults_before)
     state = sup.state_name()
     clear = rig.turbot("clear-faults")
     n1 = len(sup.groups)
@@ -1268,9 +1321,7 @@ def host_killed(rig: ObservedRig, groups_before_kill: int = 500) -> HostKill:
     new = sup.groups[n1:]
     if ended_early and len(new) < 100:
         raise Disturbed(f"the new host's turbot move ended after {len(new)} groups: {err2.strip()}")
-    bound = np.array(
-        [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
-    )
+    bound = excursion_bounds_mm()
     step_bound = np.array([stream_step_bound_mm(j) for j in range(JOINT_COUNT)])
     if not new:
         nan = np.full(JOINT_COUNT, np.nan)
@@ -1316,17 +1367,14 @@ def firmware_restart(rig: ProcessRig) -> FirmwareRestart:
     import threading
     import time
 
-    from turbot.cli.motion import enabled, measured_configuration, stream
+    from turbot.cli.motion import enabled, stream
     from turbot.exitcodes import UserError
-    from turbot.supervisor import NodeState, Refused
+    from turbot.supervisor import Refused
 
     sup = rig.sup
     faults_before = len(sup.faults)
     restarts_before = len(sup.status.restarts)
-    if sup.status.state == NodeState.READY:
-        sup.node_control("START")
-    sup.wait_state([NodeState.ENABLED], 1.0)
-    traj = demo_trajectory(3.0, measured_configuration(sup))
+    traj = _enable_demo(rig, 3.0)
     error: list[str] = []
 
     def run() -> None:
@@ -1380,42 +1428,25 @@ BABBLE_ID = 0x07F  # above every setpoint (0x0C1..) and heartbeat; below the e-s
 
 def babble(rig: ObservedRig, groups_before: int = 300) -> BabbleRun:
     """A node stuck sending BABBLE_ID back to back while `turbot move` streams."""
-    import tempfile
     import time
-    from pathlib import Path
-
-    from turbot.trajectories import save_csv
 
     sup = rig.sup
-    path = Path(tempfile.mkdtemp(prefix="turbot-faults-")) / "demo.csv"
-    save_csv(demo_trajectory(6.0), path)
     faults_before = len(sup.faults)
-    n0 = len(sup.groups)
-    p = rig.turbot_popen("move", str(path))
-    deadline = time.monotonic() + 30.0
-    while len(sup.groups) - n0 < groups_before and time.monotonic() < deadline:
-        if p.poll() is not None:
-            _, err = p.communicate()
-            raise Disturbed(f"turbot move ended before the babble: {err.strip()}")
-        time.sleep(0.01)
-    t_babble = time.monotonic()
-    rig.ctl.babble(BABBLE_ID, 0)
-    before = _latest_before(sup.telemetry, t_babble)
-    try:
-        _, err = p.communicate(timeout=30)
-    finally:
-        rig.ctl.babble_off()
+    with cli_moving(rig, 6.0, groups_before, "babble") as (p, _):
+        t_babble = time.monotonic()
+        rig.ctl.babble(BABBLE_ID, 0)
+        before = _latest_before(sup.telemetry, t_babble)
+        try:
+            _, err = p.communicate(timeout=30)
+        finally:
+            rig.ctl.babble_off()
     sup.wait_for(lambda: sup.status.last_heartbeat > time.monotonic() - 0.05, 2.0)
     time.sleep(0.3)
-    codes = sup.codec.choices("COMMAND_RESULT", "result")
-    raised = [codes.get(f.code, str(f.code)) for f in sup.faults[faults_before:] if f.active]
-    bound = np.array(
-        [stop_distance_bound_mm(j) + telemetry_age_bound_mm(j) for j in range(JOINT_COUNT)]
-    )
+    raised = _fault_names(sup, faults_before)
     return BabbleRun(
         p.returncode,
         err,
         raised[0] if raised else "",
         np.abs(sup.telemetry.latest_position_mm - before),
-        bound,
+        excursion_bounds_mm(),
     )
