@@ -1321,33 +1321,22 @@ def host_killed(rig: ObservedRig, groups_before_kill: int = 500) -> HostKill:
     new = sup.groups[n1:]
     if ended_early and len(new) < 100:
         raise Disturbed(f"the new host's turbot move ended after {len(new)} groups: {err2.strip()}")
-    bound = excursion_bounds_mm()
-    step_bound = np.array([stream_step_bound_mm(j) for j in range(JOINT_COUNT)])
-    if not new:
-        nan = np.full(JOINT_COUNT, np.nan)
-        return HostKill(
-            state,
-            fault_codes,
-            np.abs(rest - before),
-            bound,
-            clear.returncode,
-            nan,
-            nan,
-            step_bound,
-            0,
-            err2,
-        )
-    q = np.array([joint_positions(g[2]) for g in new])
-    measured = _latest_before(sup.telemetry, new[0][0])
+    if new:
+        q = np.array([joint_positions(g[2]) for g in new])
+        first_step = np.abs(q[0] - _latest_before(sup.telemetry, new[0][0]))
+        steps = np.abs(np.diff(q, axis=0))
+        max_step = np.max(steps, axis=0) if len(q) > 1 else np.zeros(JOINT_COUNT)
+    else:
+        first_step = max_step = np.full(JOINT_COUNT, np.nan)
     return HostKill(
         state,
         fault_codes,
         np.abs(rest - before),
-        bound,
+        excursion_bounds_mm(),
         clear.returncode,
-        np.abs(q[0] - measured),
-        np.max(np.abs(np.diff(q, axis=0)), axis=0) if len(q) > 1 else np.zeros(JOINT_COUNT),
-        step_bound,
+        first_step,
+        max_step,
+        np.array([stream_step_bound_mm(j) for j in range(JOINT_COUNT)]),
         len(new),
         err2,
     )
