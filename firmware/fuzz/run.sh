@@ -10,7 +10,7 @@
 #   fuzz.execs_<name> N
 #   fuzz.crashes_<name> N
 # and exits non-zero if any fuzzer crashed (or failed to run). The loop is
-# tools/fuzz_each.sh, shared with host/fuzz/run.sh.
+# tests/fuzz/fuzz_each.sh, shared with host/fuzz/run.sh.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -32,8 +32,8 @@ if [[ "${1:-}" == "--corpus" ]]; then
   exit 0
 fi
 
-# shellcheck source=SCRIPTDIR/../../tools/fuzz_each.sh
-source "$ROOT/tools/fuzz_each.sh"
+# shellcheck source=SCRIPTDIR/../../tests/fuzz/fuzz_each.sh
+source "$ROOT/tests/fuzz/fuzz_each.sh"
 fuzz_command() { "$BUILD/$1" "${@:2}"; }
 fuzz_key() { echo "fuzz.$2_$1"; }
 # shellcheck disable=SC2086  # FUZZERS is a space-separated list

@@ -10,7 +10,7 @@
 #   fuzz.host_<name>.crashes N
 # and exits non-zero if any harness found something (or failed to run).
 # A finding goes to host/fuzz/regressions/<harness>/ with its fix. The loop is
-# tools/fuzz_each.sh, shared with firmware/fuzz/run.sh.
+# tests/fuzz/fuzz_each.sh, shared with firmware/fuzz/run.sh.
 set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -25,8 +25,8 @@ if [[ "${1:-}" == "--corpus" ]]; then
   exit 0
 fi
 
-# shellcheck source=SCRIPTDIR/../../tools/fuzz_each.sh
-source "$ROOT/tools/fuzz_each.sh"
+# shellcheck source=SCRIPTDIR/../../tests/fuzz/fuzz_each.sh
+source "$ROOT/tests/fuzz/fuzz_each.sh"
 fuzz_command() { "$PY" "$HERE/atheris_$1.py" "${@:2}"; }
 fuzz_key() { echo "fuzz.host_$1.$2"; }
 # shellcheck disable=SC2086  # HARNESSES is a space-separated list
