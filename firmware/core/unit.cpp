@@ -440,6 +440,11 @@ void Unit::enter_state(NodeState next) {
       watchdog_.disarm();  // armed by the first committed group
       watchdog_stopping_ = false;
       have_last_group_ = false;
+      // A stream starts in ENABLED only, so its counter is judged from its
+      // first group. Before, a host may have counted groups that never
+      // arrived (a bus-off, a pulled cable): 128 or more of them read as
+      // stale (mod 256) and the new stream would be refused for 128 more.
+      counter_group_.resync();
       heartbeat_.arm(now_us_);
       break;
     case NodeState::kFault:

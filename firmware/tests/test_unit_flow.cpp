@@ -162,6 +162,39 @@ void test_jog_and_group() {
   CHECK(r->unit.drives_powered());
 }
 
+void test_new_stream_after_lost_groups() {
+  // A host that kept counting groups the unit never saw (200 of them: they
+  // read as stale mod 256) starts a new stream after the unit left ENABLED:
+  // START resyncs the group counter, the first group is accepted.
+  auto r = std::make_unique<Rig>();
+  CHECK(r->home());
+  CHECK(r->start());
+  for (int k = 0; k < 20; ++k) {
+    r->send_straight(1.0f);
+    r->step(4);
+  }
+  r->inject(r->node_control(TURBOT_CAN_NODE_CONTROL_COMMAND_STOP_CHOICE));
+  r->step(100);
+  CHECK(r->unit.state() == NodeState::kReady);
+  // The host counted 200 groups that were lost (200 ahead = 56 behind).
+  r->group_counter = static_cast<uint8_t>(r->group_counter + 200);
+  CHECK(r->start());
+  r->clear_sent();
+  for (int k = 0; k < 50; ++k) {
+    r->send_straight(2.0f);
+    r->step(4);
+  }
+  CHECK_EQ(r->results_n, 0);  // no refusal: the stream was taken from its first group
+  r->step(300);
+  CHECK_NEAR(r->unit.setpoint_mm(9), 2.0f, 2e-5f);
+  // Inside the stream, an old group is still stale.
+  const float th[3] = {Rig::kStraight, Rig::kStraight, Rig::kStraight};
+  const float de[3] = {0.0f, 0.0f, 0.0f};
+  r->send_group(r->group(th, de, 3.0f, 4.0f, static_cast<uint8_t>(r->group_counter - 10)));
+  r->step(2);
+  CHECK(r->last_result() != nullptr && r->last_result()->result == code::kStaleCounter);
+}
+
 float param_response(Rig& r, uint8_t* result) {
   const CanFrame* f = r.last_sent(TURBOT_CAN_PARAM_RESPONSE_FRAME_ID);
   if (f == nullptr) return std::nanf("");
@@ -220,6 +253,7 @@ int main() {
   test_homing_through_frames();
   test_homing_failure_faults();
   test_jog_and_group();
+  test_new_stream_after_lost_groups();
   test_params_store_and_reset();
   return check::finish("test_unit_flow");
 }
