@@ -31,4 +31,11 @@ bool check_all(const float (&values)[params::kCount]) {
   return true;
 }
 
+bool identity_value(uint16_t id, float* value) {
+  const int i = params::identity_index_of(id);
+  if (i < 0) return false;
+  *value = params::kIdentity[i].value;
+  return true;
+}
+
 }  // namespace turbot::core

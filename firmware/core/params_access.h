@@ -21,4 +21,11 @@ uint8_t check_param(int index, float value);
 // True when every value passes check_param (a whole set, e.g. before a save).
 bool check_all(const float (&values)[params::kCount]);
 
+// The read-only identity value of a wire id (params::kIdentity: firmware
+// version, profile and parameter-table digests), compiled in: true with *value
+// set when id is one, else false and *value untouched. Identity values live
+// outside the parameter array and the store, so nothing at run time (a WRITE,
+// a LOAD of a set written by another firmware) can change them.
+bool identity_value(uint16_t id, float* value);
+
 }  // namespace turbot::core

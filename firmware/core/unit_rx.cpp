@@ -344,14 +344,22 @@ void Unit::on_param_request(const hal::CanFrame& f) {
   switch (msg.op) {
     case TURBOT_CAN_PARAM_REQUEST_OP_READ_CHOICE: {
       const int index = params::index_of(id);
-      if (index < 0) return answer(code::kParamUnknown, 0.0f);
-      return answer(code::kOk, params_[index]);
+      if (index >= 0) return answer(code::kOk, params_[index]);
+      float identity = 0.0f;
+      if (identity_value(id, &identity)) return answer(code::kOk, identity);
+      return answer(code::kParamUnknown, 0.0f);
     }
     case TURBOT_CAN_PARAM_REQUEST_OP_WRITE_CHOICE: {
       const int index = params::index_of(id);
-      if (index < 0) return answer(code::kParamUnknown, 0.0f);
-      const uint8_t c = write_param(index, msg.value);
-      return answer(c, params_[index]);  // the value in force afterwards
+      if (index >= 0) {
+        const uint8_t c = write_param(index, msg.value);
+        return answer(c, params_[index]);  // the value in force afterwards
+      }
+      // Identity values say what this firmware was built from: the answer
+      // carries the value in force, as any refused write does.
+      float identity = 0.0f;
+      if (identity_value(id, &identity)) return answer(code::kParamReadOnly, identity);
+      return answer(code::kParamUnknown, 0.0f);
     }
     case TURBOT_CAN_PARAM_REQUEST_OP_SAVE_CHOICE: {
       // Flash programming stalls an MCU for milliseconds: never under motion.

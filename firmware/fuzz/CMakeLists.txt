@@ -38,7 +38,8 @@ add_custom_command(
   COMMAND ${Python3_EXECUTABLE} ${FW}/tools/gen_config.py ${TURBOT_ROOT}/protocol/turbot_profile.toml
           ${TURBOT_ROOT}/protocol/parameters.toml ${GEN}
   DEPENDS ${TURBOT_ROOT}/protocol/turbot_profile.toml ${TURBOT_ROOT}/protocol/parameters.toml
-          ${FW}/tools/gen_config.py
+          ${FW}/tools/gen_config.py ${TURBOT_ROOT}/host/src/turbot/profile.py
+          ${TURBOT_ROOT}/host/src/turbot/__init__.py
   VERBATIM)
 
 # Sanitizers abort on the first report (a UB report is a crash, not a log line).

@@ -371,6 +371,17 @@ int main() {
       {"param write backlash mode 3", Setup::kReady,
        [](Rig& r) { r.inject(r.param(TURBOT_CAN_PARAM_REQUEST_OP_WRITE_CHOICE, 0x190, 3.0f)); }, 0,
        code::kOutOfRange, kAny},
+      {"param write an identity value (firmware_version)", Setup::kReady,
+       [](Rig& r) {
+         r.inject(r.param(TURBOT_CAN_PARAM_REQUEST_OP_WRITE_CHOICE, params::kIdentity[0].id, 1.0f));
+       },
+       0, code::kParamReadOnly, kAny},
+      {"param write an identity value (param_table_digest) while enabled", Setup::kEnabled,
+       [](Rig& r) {
+         r.inject(r.param(TURBOT_CAN_PARAM_REQUEST_OP_WRITE_CHOICE,
+                          params::kIdentity[params::kIdentityCount - 1].id, 0.0f));
+       },
+       0, code::kParamReadOnly, kAny},
       {"kappa write while enabled", Setup::kEnabled,
        [](Rig& r) { r.inject(r.param(TURBOT_CAN_PARAM_REQUEST_OP_WRITE_CHOICE, 0x400, 1.8f)); }, 0,
        code::kWrongState, kAny},

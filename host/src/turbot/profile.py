@@ -6,6 +6,7 @@ never holds a copy of a limit, a length or a parameter id.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 import tomllib
@@ -78,6 +79,11 @@ class Param:
     default: float
     unit: str
     doc: str
+    # An identity value ([[identity]] in parameters.toml): compiled into the
+    # firmware, answered by READ, refused by WRITE (PARAM_READ_ONLY), never in
+    # the parameter store. minimum == maximum == default == the value this host
+    # computes for it.
+    read_only: bool = False
 
     @property
     def family(self) -> str:
@@ -124,6 +130,9 @@ def build_parameters(profile_dict: dict[str, Any], table: dict[str, Any]) -> tup
     ids = [p.id for p in out]
     if ids != sorted(set(ids)):
         raise ValueError("parameter ids must be unique and increase down the table")
+    clash = {int(e["id"]) for e in table.get("identity", [])} & set(ids)
+    if clash:
+        raise ValueError(f"identity ids {sorted(clash)} are also parameter ids")
     if ids and max(ids) > 0xFFF:
         raise ValueError("parameter id beyond the 12-bit param_id signal")
     for p in out:
@@ -134,19 +143,151 @@ def build_parameters(profile_dict: dict[str, Any], table: dict[str, Any]) -> tup
     return tuple(out)
 
 
+# ---- identity: which firmware, profile and parameter table a unit was built from ----
+
+IDENTITY_ID_RANGE = (0x0F0, 0x0FF)
+# 24 bits: every digest is an integer a float32 (PARAM_RESPONSE.value) holds exactly.
+DIGEST_BITS = 24
+
+
+def _canonical_lines(node: Any, prefix: str, out: list[str]) -> None:
+    """One 'dotted.key=value' line per leaf, keys sorted, values by repr.
+
+    Numbers are compared as the floats they become (1 and 1.0 are one value);
+    comments, whitespace and the order of keys in the file do not appear.
+    """
+    if isinstance(node, dict):
+        for key in sorted(node):
+            _canonical_lines(node[key], f"{prefix}.{key}" if prefix else str(key), out)
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            _canonical_lines(value, f"{prefix}[{i}]", out)
+    elif isinstance(node, bool):
+        out.append(f"{prefix}={'true' if node else 'false'}")
+    elif isinstance(node, int | float):
+        out.append(f"{prefix}={float(node)!r}")
+    elif isinstance(node, str):
+        out.append(f"{prefix}={node!r}")
+    else:
+        raise ValueError(f"{prefix}: unsupported value {node!r}")
+
+
+def digest24(node: Any) -> int:
+    """The 24-bit digest of a TOML document's values (first 3 bytes of SHA-256
+    of its canonical lines). The one function both the host and the firmware's
+    generator (firmware/tools/gen_config.py) use."""
+    lines: list[str] = []
+    _canonical_lines(node, "", lines)
+    text = "\n".join(lines).encode()
+    return int.from_bytes(hashlib.sha256(text).digest()[: DIGEST_BITS // 8], "big")
+
+
+def profile_digest(profile_dict: dict[str, Any]) -> int:
+    """Digest of the actuation profile (protocol/turbot_profile.toml)'s values."""
+    return digest24(profile_dict)
+
+
+def param_table_digest(profile_dict: dict[str, Any], table: dict[str, Any]) -> int:
+    """Digest of the parameter table as expanded (ids, names, ranges, defaults;
+    not units or docs), with the identity entries' ids and names."""
+    rows: dict[str, Any] = {
+        p.name: [p.id, p.minimum, p.maximum, p.default]
+        for p in build_parameters(profile_dict, table)
+    }
+    for e in table.get("identity", []):
+        rows[str(e["name"])] = [int(e["id"])]
+    return digest24(rows)
+
+
+_VERSION = re.compile(r"^(\d+)\.(\d+)\.(\d+)$")
+
+
+def version_number(version: str) -> int:
+    """'1.2.3' -> 10203 (major * 10000 + minor * 100 + patch), an exact float32."""
+    m = _VERSION.match(version)
+    if not m:
+        raise ValueError(f"version {version!r} is not MAJOR.MINOR.PATCH")
+    major, minor, patch = (int(x) for x in m.groups())
+    if minor > 99 or patch > 99 or major * 10000 + 9999 >= 1 << DIGEST_BITS:
+        raise ValueError(f"version {version!r}: minor and patch must be < 100, major < 1677")
+    return major * 10000 + minor * 100 + patch
+
+
+def version_text(number: float) -> str:
+    """10203 -> '1.2.3' (the inverse of version_number)."""
+    n = int(number)
+    return f"{n // 10000}.{n // 100 % 100}.{n % 100}"
+
+
+def firmware_version() -> int:
+    """The project's version (turbot.__version__, the one copy; the host
+    package's metadata reads it too) as the firmware reports it."""
+    from turbot import __version__
+
+    return version_number(__version__)
+
+
+def identity_values(profile_dict: dict[str, Any], table: dict[str, Any]) -> dict[str, int]:
+    """The value of every identity entry of the table, by name."""
+    sources = {
+        "firmware_version": firmware_version,
+        "profile_digest": lambda: profile_digest(profile_dict),
+        "param_table_digest": lambda: param_table_digest(profile_dict, table),
+    }
+    out: dict[str, int] = {}
+    for e in table.get("identity", []):
+        name = str(e["name"])
+        if name not in sources:
+            raise ValueError(f"identity {name!r}: no source (known: {', '.join(sources)})")
+        out[name] = sources[name]()
+    return out
+
+
+def build_identity(profile_dict: dict[str, Any], table: dict[str, Any]) -> tuple[Param, ...]:
+    """The [[identity]] entries as read-only Params, in id order, with this
+    host's values."""
+    values = identity_values(profile_dict, table)
+    out: list[Param] = []
+    lo, hi = IDENTITY_ID_RANGE
+    for e in table.get("identity", []):
+        pid = int(e["id"])
+        if not lo <= pid <= hi:
+            raise ValueError(f"identity {e['name']}: id 0x{pid:03X} outside 0x{lo:03X}..0x{hi:03X}")
+        v = float(values[str(e["name"])])
+        out.append(Param(str(e["name"]), pid, v, v, v, e.get("unit", ""), e.get("doc", ""), True))
+    ids = [p.id for p in out]
+    if ids != sorted(set(ids)):
+        raise ValueError("identity ids must be unique and increase down the table")
+    return tuple(out)
+
+
 @lru_cache(maxsize=1)
 def parameters() -> tuple[Param, ...]:
+    """The unit's writable, stored parameters (what dump/restore/save cover)."""
     return build_parameters(profile(), parameter_table())
 
 
 @lru_cache(maxsize=1)
+def identity() -> tuple[Param, ...]:
+    """The read-only identity entries, with this host's values."""
+    return build_identity(profile(), parameter_table())
+
+
+def identity_param(name: str) -> Param:
+    for p in identity():
+        if p.name == name:
+            return p
+    raise KeyError(f"no identity entry {name!r} in parameters.toml")
+
+
+@lru_cache(maxsize=1)
 def _by_name() -> dict[str, Param]:
-    return {p.name: p for p in parameters()}
+    return {p.name: p for p in (*parameters(), *identity())}
 
 
 @lru_cache(maxsize=1)
 def _by_id() -> dict[int, Param]:
-    return {p.id: p for p in parameters()}
+    return {p.id: p for p in (*parameters(), *identity())}
 
 
 _NAME = re.compile(r"^[a-z_0-9]+(\[\d+\]){0,2}$")
