@@ -25,7 +25,7 @@ WORDS: dict[str, str] = {
     "BAD_JOINT": "no such joint (or an empty joint selection)",
     "INCOMPLETE_GROUP": "a configuration setpoint arrived incomplete and was not applied",
     "PARAM_UNKNOWN": "no parameter has that id",
-    "PARAM_READ_ONLY": "that parameter cannot be written",
+    "PARAM_READ_ONLY": "that parameter is read-only (it says what the firmware was built from)",
     "PARAM_STORE_FAILED": "the parameters could not be saved to non-volatile memory",
     "BUSY": "the unit is busy with a previous command",
     "ESTOP_ACTIVE": "the emergency stop is active",

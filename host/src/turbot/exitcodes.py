@@ -14,6 +14,10 @@ class ExitCode(enum.IntEnum):
     REFUSED = 5  # the unit refused the command; its code is printed in words
     FILE_ERROR = 6  # a file could not be read or written
     UNIT_FAULT = 7  # the unit faulted during the operation
+    # The unit was built from another actuation profile or parameter table than
+    # this host's (profile_digest / param_table_digest), or cannot say which
+    # (firmware without the identity parameters): nothing that moves is sent.
+    PROFILE_MISMATCH = 8
     INTERRUPTED = 130
 
 

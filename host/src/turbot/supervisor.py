@@ -27,7 +27,7 @@ import numpy as np
 from turbot.budget import BITRATE_BPS
 from turbot.errors import describe, error_name
 from turbot.exitcodes import ExitCode, UserError
-from turbot.profile import JOINT_COUNT
+from turbot.profile import JOINT_COUNT, identity, version_text
 from turbot.protocol import Codec, ProtocolError, function_of, node_of
 
 HEARTBEAT_FUNCTION = 16  # UNIT_HEARTBEAT, from the DBC's identifier layout
@@ -55,6 +55,55 @@ class Refused(UserError):  # noqa: N818
 class UnitFault(UserError):  # noqa: N818
     def __init__(self, message: str) -> None:
         super().__init__(message, ExitCode.UNIT_FAULT)
+
+
+class ProfileMismatch(UserError):  # noqa: N818
+    """The unit was built from another profile/parameter table, or cannot tell."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message, ExitCode.PROFILE_MISMATCH)
+
+
+# The identity entries that must equal the host's before anything moves: the
+# host's kinematics and the unit's joint map must share one physical profile,
+# and both sides one parameter table (ids, ranges, defaults).
+CHECKED_DIGESTS = {
+    "profile_digest": (
+        "actuation profile",
+        "protocol/turbot_profile.toml",
+        "it would map configurations to other joint positions than this host's kinematics",
+    ),
+    "param_table_digest": (
+        "parameter table",
+        "protocol/parameters.toml",
+        "parameter ids, ranges or defaults differ between host and unit",
+    ),
+}
+
+
+@dataclass(frozen=True)
+class UnitIdentity:
+    """What a unit says it was built from (parameters.toml [[identity]])."""
+
+    values: dict[str, int]  # name -> the unit's value, for every entry it answered
+    unknown: tuple[str, ...] = ()  # entries it answered PARAM_UNKNOWN (older firmware)
+
+    @staticmethod
+    def host() -> dict[str, int]:
+        """This host's values, computed from its own protocol/ files."""
+        return {p.name: int(p.default) for p in identity()}
+
+    def firmware_version(self) -> str | None:
+        v = self.values.get("firmware_version")
+        return None if v is None else version_text(v)
+
+    def differing(self) -> list[str]:
+        """Checked digests the unit reports with another value than the host's."""
+        host = self.host()
+        return [n for n in CHECKED_DIGESTS if n in self.values and self.values[n] != host[n]]
+
+    def matches(self) -> bool:
+        return not self.differing() and not any(n in self.unknown for n in CHECKED_DIGESTS)
 
 
 class NodeState(enum.IntEnum):
@@ -216,6 +265,9 @@ class Supervisor:
         self._changed = threading.Condition()
         self._heartbeat_period = 1.0 / heartbeat_hz if heartbeat_hz > 0 else 0.0
         self._threads: list[threading.Thread] = []
+        # (restart count when read, identity): one read per session; a unit
+        # that restarted may have been reflashed, so it is read again.
+        self._identity: tuple[int, UnitIdentity] | None = None
 
     # --- lifecycle -----------------------------------------------------------------
     def start(self) -> Supervisor:
@@ -304,8 +356,46 @@ class Supervisor:
             raise UserError(f"unknown node command {command!r}", ExitCode.USAGE)
         return self.command("NODE_CONTROL", {"command": table[command]}, timeout_s, what=command)
 
-    def param(self, op: str, param_id: int, value: float = 0.0, timeout_s: float = 0.5) -> float:
-        """READ/WRITE/SAVE/LOAD/DEFAULTS a parameter; returns the unit's value."""
+    def param(
+        self,
+        op: str,
+        param_id: int,
+        value: float = 0.0,
+        timeout_s: float = 0.5,
+        what: str | None = None,
+        resync: bool = False,
+    ) -> float:
+        """READ/WRITE/SAVE/LOAD/DEFAULTS a parameter; returns the unit's value.
+
+        ``resync`` is for a host that has not started a session of its own (a
+        passive monitor sends no heartbeat, so the unit's PARAM_REQUEST counter
+        still follows another host): a DUPLICATE_COUNTER or STALE_COUNTER
+        refusal is answered by stepping the counter (+1: the unit resyncs on a
+        jump beyond its loss window; then +128 when the counter was behind it),
+        at most four frames. Use it for reads only: the other host's next
+        request may then be refused once as out of sequence (nothing changes).
+        """
+        stale = 0
+        attempts = 4 if resync else 1
+        for attempt in range(attempts):
+            try:
+                return self._param_once(op, param_id, value, timeout_s, what)
+            except Refused as exc:
+                last = attempt == attempts - 1
+                if last or exc.name not in ("DUPLICATE_COUNTER", "STALE_COUNTER"):
+                    raise
+                if exc.name == "STALE_COUNTER" and stale == 1:
+                    self.skip_counter("PARAM_REQUEST", 127)  # the next is 128 ahead, once
+                stale += exc.name == "STALE_COUNTER"
+        raise AssertionError("unreachable")
+
+    def skip_counter(self, stream: str, n: int) -> None:
+        with self._lock:
+            self._counters[stream] = (self._counters.get(stream, -1) + n) & 0xFF
+
+    def _param_once(
+        self, op: str, param_id: int, value: float, timeout_s: float, what: str | None
+    ) -> float:
         ops = {v: k for k, v in self.codec.choices("PARAM_REQUEST", "op").items()}
         if op not in ops:
             raise UserError(f"unknown parameter op {op!r}", ExitCode.USAGE)
@@ -325,15 +415,74 @@ class Supervisor:
                 "PARAM_REQUEST", {"op": ops[op], "param_id": param_id, "value": value}, counter
             )
             if not pending.event.wait(timeout_s):
-                raise NoUnit(f"parameter {op}: no answer from unit {self.node_id}")
+                raise NoUnit(f"{what or f'parameter {op}'}: no answer from unit {self.node_id}")
         finally:
             with self._lock:
                 for function, _ in keys:
                     self._pending.pop((function, counter), None)
         result = pending.result or {}
         if int(result.get("result", 0)) != 0:
-            raise Refused(f"parameter {op} 0x{param_id:03X}", int(result["result"]))
+            raise Refused(what or f"parameter {op} 0x{param_id:03X}", int(result["result"]))
         return float(result["value"])
+
+    # --- which firmware, profile and parameter table the unit was built from ------------
+    def identity(self, timeout_s: float = 0.5) -> UnitIdentity:
+        """The unit's identity entries, read once per supervisor (and again
+        after a restart of the unit). PARAM_UNKNOWN (firmware older than the
+        identity parameters) is recorded, not raised; no answer raises NoUnit."""
+        restarts = len(self.status.restarts)
+        if self._identity is not None and self._identity[0] == restarts:
+            return self._identity[1]
+        values: dict[str, int] = {}
+        unknown: list[str] = []
+        for p in identity():
+            try:
+                v = self.param("READ", p.id, timeout_s=timeout_s, what=p.name, resync=True)
+            except Refused as exc:
+                if exc.name != "PARAM_UNKNOWN":
+                    raise
+                unknown.append(p.name)
+                continue
+            except NoUnit:
+                raise NoUnit(
+                    f"unit {self.node_id} did not answer the read of {p.name} (0x{p.id:03X}) "
+                    f"within {timeout_s:g} s: cannot tell which profile it was built from"
+                ) from None
+            values[p.name] = int(v)
+        ident = UnitIdentity(values, tuple(unknown))
+        self._identity = (restarts, ident)
+        return ident
+
+    def check_identity(self, timeout_s: float = 0.5) -> UnitIdentity:
+        """Raise ProfileMismatch unless the unit's profile and parameter-table
+        digests equal this host's: called before anything that moves (a unit
+        flashed from another profile maps a configuration to other joint
+        positions than the host's kinematics expect)."""
+        ident = self.identity(timeout_s)
+        host = UnitIdentity.host()
+        missing = [n for n in CHECKED_DIGESTS if n in ident.unknown]
+        if missing:
+            raise ProfileMismatch(
+                f"unit {self.node_id} does not report {' or '.join(missing)} (PARAM_UNKNOWN): "
+                "its firmware predates the identity parameters, so it cannot be checked "
+                "against this host's profile; not moving (flash firmware built from this tree)"
+            )
+        differing = ident.differing()
+        if differing:
+            parts = []
+            for name in differing:
+                what, path, meaning = CHECKED_DIGESTS[name]
+                parts.append(
+                    f"{what}: {name} is 0x{ident.values[name]:06X} on the unit, "
+                    f"0x{host[name]:06X} on this host ({path}), so {meaning}"
+                )
+            raise ProfileMismatch(
+                f"unit {self.node_id} was built from another "
+                + "; and another ".join(parts)
+                + ". Not moving: flash the unit from this host's protocol/ files "
+                "(or run the host from the unit's)"
+            )
+        return ident
 
     # --- waiting on the unit -----------------------------------------------------------
     def wait_for(self, predicate: Callable[[], bool], timeout_s: float) -> bool:

@@ -170,7 +170,7 @@ def _unit(
             print(f"SIL: wrote {n} parameters from {args.sil_params}")
         yield port, SilTracker(unit)
         return
-    with connected(args) as sup:
+    with connected(args, moves=True) as sup:
         if not tracker:
             yield SupervisorPort(sup), None
             return

@@ -32,12 +32,17 @@ def add_realtime_argument(p: argparse.ArgumentParser) -> None:
 
 
 @contextlib.contextmanager
-def connected(args: argparse.Namespace, passive: bool = False) -> Iterator[Supervisor]:
+def connected(
+    args: argparse.Namespace, passive: bool = False, moves: bool = False
+) -> Iterator[Supervisor]:
     """A started supervisor on the unit; ``passive`` sends nothing at all.
 
     A commanding host heartbeats with its own session id, and the unit treats
     a new session while ENABLED as the old host lost (HOST_LOST): monitors
     (status) must therefore stay passive, so they can watch a streaming host.
+    A command that ``moves`` the unit (home, jog, move, track, calibrate)
+    first checks that the unit was built from this host's profile and
+    parameter table (Supervisor.check_identity; ProfileMismatch, exit code 8).
     """
     if not 1 <= args.node_id <= 63:
         raise UserError(f"--node-id {args.node_id} outside 1..63", ExitCode.USAGE)
@@ -47,6 +52,8 @@ def connected(args: argparse.Namespace, passive: bool = False) -> Iterator[Super
     try:
         sup.start()
         sup.wait_for_unit(args.timeout)
+        if moves:
+            sup.check_identity()
         yield sup
     finally:
         sup.close()

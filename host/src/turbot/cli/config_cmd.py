@@ -1,4 +1,10 @@
-"""`turbot config get|set|dump|restore|save|defaults`: the unit's parameters by name."""
+"""`turbot config get|set|dump|restore|save|defaults`: the unit's parameters by name.
+
+The identity entries (firmware_version, profile_digest, param_table_digest)
+are read-only: `get` shows them beside this host's own values, `set` is
+refused by the unit (PARAM_READ_ONLY), dump leaves them out and restore skips
+them, since no stored set may say which firmware or profile a unit has.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +13,7 @@ import json
 
 from turbot.cli.common import add_unit_arguments, connected
 from turbot.exitcodes import ExitCode, UserError
-from turbot.profile import Param, param_by_name, parameters
+from turbot.profile import Param, identity, param_by_name, parameters, version_text
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,14 +32,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("file")
     ops.add_parser("save", help="store the current parameters in non-volatile memory")
     ops.add_parser("defaults", help="load the profile defaults (not saved until `save`)")
-    ops.add_parser("list", help="names, ranges and units (no unit needed)")
+    ops.add_parser("list", help="names, ranges and units; read-only ones marked (no unit needed)")
     p.set_defaults(handler=run)
 
 
 def _select(names: list[str]) -> list[Param]:
     out: list[Param] = []
     for name in names:
-        family = [p for p in parameters() if p.family == name]
+        family = [p for p in (*parameters(), *identity()) if p.family == name]
         if family:
             out.extend(family)
             continue
@@ -44,9 +50,21 @@ def _select(names: list[str]) -> list[Param]:
     return out
 
 
+def _identity_text(p: Param, value: float) -> str:
+    """An identity value as a person reads it, beside this host's own."""
+    if p.name == "firmware_version":
+        return f"{value:.0f} (v{version_text(value)}; this host v{version_text(p.default)})"
+    verdict = "matches this host" if int(value) == int(p.default) else "DIFFERS from this host"
+    return f"0x{int(value):06X} ({verdict}: 0x{int(p.default):06X})"
+
+
 def run(args: argparse.Namespace) -> int:
     if args.op == "list":
-        for p in parameters():
+        for p in sorted((*parameters(), *identity()), key=lambda p: p.id):
+            if p.read_only:
+                value = _identity_text(p, p.default).split(" (")[0]
+                print(f"{p.name:<28} 0x{p.id:03X} read-only  this host's value {value}")
+                continue
             print(
                 f"{p.name:<28} 0x{p.id:03X} [{p.minimum:g}, {p.maximum:g}] {p.unit:<10} "
                 f"default {p.default:g}"
@@ -59,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     elif args.op == "set":
         try:
             param = param_by_name(args.name)
-            param.check(args.value)
+            if not param.read_only:  # a read-only one goes to the unit, which refuses it
+                param.check(args.value)
         except (KeyError, ValueError) as exc:
             raise UserError(str(exc.args[0]), ExitCode.USAGE) from None
     elif args.op == "restore":
@@ -76,6 +95,10 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(
                 f"{args.file}: not a parameter dump (JSON name: value)", ExitCode.FILE_ERROR
             ) from None
+        # Identity entries say what a unit was built from: never restored.
+        read_only = {p.name for p in identity()}
+        skipped = sorted(read_only & set(restore))
+        restore = {k: v for k, v in restore.items() if k not in read_only}
         for name, value in restore.items():  # validate everything before writing anything
             try:
                 param_by_name(name).check(value)
@@ -84,9 +107,13 @@ def run(args: argparse.Namespace) -> int:
     with connected(args) as sup:
         if args.op == "get":
             for p in selected:
-                print(f"{p.name} = {sup.param('READ', p.id):.7g} {p.unit}")
+                value = sup.param("READ", p.id, what=f"config get {p.name}")
+                if p.read_only:
+                    print(f"{p.name} = {_identity_text(p, value)}")
+                else:
+                    print(f"{p.name} = {value:.7g} {p.unit}")
         elif args.op == "set":
-            value = sup.param("WRITE", param.id, args.value)
+            value = sup.param("WRITE", param.id, args.value, what=f"config set {param.name}")
             print(f"{param.name} = {value:.7g} {param.unit}")
         elif args.op == "dump":
             values = {p.name: sup.param("READ", p.id) for p in parameters()}
@@ -105,7 +132,8 @@ def run(args: argparse.Namespace) -> int:
         elif args.op == "restore":
             for name, value in restore.items():
                 sup.param("WRITE", param_by_name(name).id, value)
-            print(f"restored {len(restore)} parameters (not saved: run `turbot config save`)")
+            note = f"; skipped read-only {', '.join(skipped)}" if skipped else ""
+            print(f"restored {len(restore)} parameters (not saved: run `turbot config save`){note}")
         elif args.op == "save":
             sup.param("SAVE", 0)
             print("parameters saved")

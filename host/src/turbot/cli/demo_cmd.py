@@ -58,7 +58,11 @@ def run(args: argparse.Namespace) -> int:
         sup = Supervisor(bus).start()
         try:
             status = sup.wait_for_unit(5.0)
-            step(f"unit 1 is up: {status.state.name if status.state else '?'}")
+            ident = sup.check_identity()  # before anything moves
+            step(
+                f"unit 1 is up: {status.state.name if status.state else '?'}, firmware "
+                f"{ident.firmware_version()}, built from this host's profile"
+            )
             step("homing all joints on their potentiometers")
             t0 = time.monotonic()
             result = home(sup, list(range(JOINT_COUNT)), None, timeout_s=20.0)

@@ -110,7 +110,7 @@ def _draw(sup: Supervisor, joints: list[int], final: bool = False) -> None:
 
 def run(args: argparse.Namespace) -> int:
     joints = parse_joints(args.joints)
-    with connected(args) as sup:
+    with connected(args, moves=True) as sup:
         result = home(sup, joints, args.insertion_target, args.homing_timeout)
         print(f"{'joint':<6} {'result':<8} {'offset mm':>11} {'pot-enc um':>11}")
         failed = False

@@ -73,7 +73,7 @@ def jog_joint(sup: Supervisor, joint: int, target_mm: float, speed_mm_s: float |
 
 
 def run(args: argparse.Namespace) -> int:
-    with connected(args) as sup:
+    with connected(args, moves=True) as sup:
         if args.joint is not None or args.insertion is not None:
             joint = INSERTION_JOINT if args.insertion is not None else args.joint
             if not 0 <= joint <= INSERTION_JOINT:

@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
             check(traj)
         except TrajectoryError as exc:
             raise UserError(f"not moving: {exc}", ExitCode.USAGE) from None
-    with connected(args) as sup, enabled(sup):
+    with connected(args, moves=True) as sup, enabled(sup):
         start = measured_configuration(sup)
         full = traj.prepend_ramp(start)
         print(f"streaming {full.duration_s:.1f} s at {args.rate:g} Hz", flush=True)

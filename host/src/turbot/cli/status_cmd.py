@@ -11,7 +11,7 @@ from turbot.cli.common import add_unit_arguments, connected
 from turbot.errors import describe
 from turbot.exitcodes import ExitCode
 from turbot.profile import JOINT_COUNT, JOINT_NAMES
-from turbot.supervisor import Supervisor
+from turbot.supervisor import NodeState, NoUnit, Refused, Supervisor, UnitIdentity
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,7 +23,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
-def snapshot(sup: Supervisor) -> dict:
+def identity_summary(sup: Supervisor) -> dict:
+    """Firmware version and whether the unit's profile and parameter table are
+    this host's. Read with a PARAM_REQUEST, which a monitor only sends while no
+    host can be streaming or homing (see Supervisor.param's resync)."""
+    if sup.status.state in (NodeState.ENABLED, NodeState.HOMING):
+        return {"firmware": None, "profile": f"not read while {sup.state_name()}"}
+    try:
+        ident = sup.identity()
+    except (NoUnit, Refused) as exc:
+        return {"firmware": None, "profile": f"not read ({exc})"}
+    host = UnitIdentity.host()
+    if ident.unknown:
+        verdict = "unknown (firmware without identity parameters)"
+    elif ident.matches():
+        verdict = "matches"
+    else:
+        verdict = "DIFFERS: " + ", ".join(
+            f"{n} unit 0x{ident.values[n]:06X} host 0x{host[n]:06X}" for n in ident.differing()
+        )
+    return {"firmware": ident.firmware_version(), "profile": verdict, **ident.values}
+
+
+def snapshot(sup: Supervisor, ident: dict | None = None) -> dict:
     t = sup.telemetry
     joints = []
     for j in range(JOINT_COUNT):
@@ -56,6 +78,7 @@ def snapshot(sup: Supervisor) -> dict:
         "diag": sup.status.diag,
         "joints": joints,
         "recent_faults": [f.words() for f in sup.faults[-5:]],
+        "identity": ident if ident is not None else identity_summary(sup),
     }
 
 
@@ -68,6 +91,7 @@ def render(s: dict) -> str:
         f"unit {s['node_id']}: {s['state']}   uptime {s['uptime_s']:.1f} s   "
         f"homed {bin(s['homed_mask']).count('1')}/10",
         f"fault: {s['fault'] or 'none'}   latched: {s['latched_faults']}",
+        f"firmware: {s['identity']['firmware'] or '?'}   profile: {s['identity']['profile']}",
         f"{'joint':<6} {'pos mm':>10} {'vel mm/s':>9} {'effort%':>8} {'homed':>5}  limits",
     ]
     for j in s["joints"]:
@@ -108,6 +132,9 @@ def run(args: argparse.Namespace) -> int:
         if args.once:
             print(render(snapshot(sup)))
             return int(ExitCode.OK)
+        ident = identity_summary(sup)  # once per session (the supervisor caches it)
         while True:
-            print("\x1b[2J\x1b[H" + render(snapshot(sup)), flush=True)
+            if str(ident["profile"]).startswith("not read while"):  # read when it may be
+                ident = identity_summary(sup)
+            print("\x1b[2J\x1b[H" + render(snapshot(sup, ident)), flush=True)
             time.sleep(args.period)

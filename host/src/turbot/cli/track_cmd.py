@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     from turbot.control.teleop import TeleopLoop
 
     master = _master(args.master, args.scale, args.duration)
-    with connected(args) as sup, enabled(sup):
+    with connected(args, moves=True) as sup, enabled(sup):
         # Lateness is judged against the unit's own watchdog, as configured.
         sup_watchdog_ms = sup.param("READ", param_by_name("watchdog_timeout_ms").id)
         streamer = SetpointStreamer(sup, args.rate)
