@@ -11,13 +11,16 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from turbot._paths import protocol_dir
 from turbot.exitcodes import ExitCode
+from turbot.profile import identity
 from turbot.simulation import SimulatedUnit
 
 pytestmark = pytest.mark.slow
@@ -52,14 +55,29 @@ def _env(sim) -> dict[str, str]:
     )
 
 
-def turbot(sim, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+def turbot(
+    sim, *args: str, timeout: float = 60.0, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "turbot.cli", *args],
         capture_output=True,
         text=True,
         timeout=timeout,
-        env=_env(sim),
+        env={**_env(sim), **(env or {})},
     )
+
+
+def host_protocol_dir(tmp_path: Path, old: str, new: str) -> dict[str, str]:
+    """A copy of protocol/ with one edit of the profile, as TURBOT_PROTOCOL_DIR
+    (the host then reads its profile and table from there; the unit keeps
+    the ones it was built from)."""
+    out = tmp_path / "protocol"
+    shutil.copytree(protocol_dir(), out)
+    profile = out / "turbot_profile.toml"
+    text = profile.read_text()
+    assert old in text, old
+    profile.write_text(text.replace(old, new, 1))
+    return {"TURBOT_PROTOCOL_DIR": str(out)}
 
 
 def _fifo_permitted() -> bool:
@@ -77,8 +95,13 @@ def test_status_once_and_json(sim):
     p = turbot(sim, "status", "--once")
     assert p.returncode == 0, p.stderr
     assert "unit 1: PREOP" in p.stdout and "q_ins" in p.stdout
+    assert "firmware: 0." in p.stdout and "profile: matches" in p.stdout, p.stdout
     doc = json.loads(turbot(sim, "status", "--json").stdout)
     assert doc["state"] == "PREOP" and len(doc["joints"]) == 10
+    host = {p.name: int(p.default) for p in identity()}
+    assert doc["identity"]["profile"] == "matches"
+    assert doc["identity"]["profile_digest"] == host["profile_digest"]
+    assert doc["identity"]["param_table_digest"] == host["param_table_digest"]
 
 
 def test_jog_before_homing_is_refused(sim):
@@ -91,6 +114,42 @@ def test_home_all_joints(sim):
     assert p.returncode == 0, p.stdout + p.stderr
     assert "10/10 joints done" in p.stdout
     assert p.stdout.count(" ok ") == 10 and "unit is READY" in p.stdout
+
+
+def test_a_host_with_another_profile_refuses_to_move(sim, tmp_path: Path):
+    # Homed and READY: without the check, these commands would move the unit.
+    unit_digest = next(int(p.default) for p in identity() if p.name == "profile_digest")
+    other = host_protocol_dir(
+        tmp_path / "other",
+        "robot_diameter_mm = 5.0 ",
+        "robot_diameter_mm = 5.5 ",
+    )
+    before = json.loads(turbot(sim, "status", "--json").stdout)
+    for args in (
+        ("jog", "--joint", "0", "--by", "0.1"),
+        ("move", "--builtin", "bend"),
+        ("home", "--joints", "0"),
+    ):
+        p = turbot(sim, *args, env=other)
+        assert_user_error(p, ExitCode.PROFILE_MISMATCH, "another actuation profile")
+        assert f"profile_digest is 0x{unit_digest:06X} on the unit" in p.stderr, p.stderr
+        assert "(protocol/turbot_profile.toml)" in p.stderr
+    after = json.loads(turbot(sim, "status", "--json").stdout)
+    assert after["state"] == "READY", after
+    for a, b in zip(after["joints"], before["joints"], strict=True):
+        assert a["position_mm"] == pytest.approx(b["position_mm"], abs=0.002), a  # held, not moved
+    p = turbot(sim, "status", "--once", env=other)
+    assert p.returncode == 0 and "profile: DIFFERS: profile_digest" in p.stdout, p.stdout
+    p = turbot(sim, "config", "get", "profile_digest", env=other)
+    assert p.returncode == 0 and "DIFFERS from this host" in p.stdout, p.stdout
+    # A comment is not a profile: the same values move.
+    same = host_protocol_dir(
+        tmp_path / "same",
+        "robot_diameter_mm = 5.0 ",
+        "robot_diameter_mm = 5.0   # the same value, another comment\n# ",
+    )
+    p = turbot(sim, "jog", "--insertion", "0", env=same)
+    assert p.returncode == 0, p.stdout + p.stderr
 
 
 def test_jog_joint_segment_insertion(sim):
@@ -190,6 +249,38 @@ def test_config_get_set_dump_restore(sim, tmp_path: Path):
     p = turbot(sim, "config", "restore", str(tmp_path / "missing.json"))
     assert_user_error(p, ExitCode.FILE_ERROR, "cannot read")
     assert turbot(sim, "config", "save").returncode == 0
+
+
+def test_config_identity_is_read_only(sim, tmp_path: Path):
+    host = {p.name: p for p in identity()}
+    p = turbot(sim, "config", "get", "firmware_version", "profile_digest", "param_table_digest")
+    assert p.returncode == 0, p.stdout + p.stderr
+    fw = int(host["firmware_version"].default)
+    assert f"firmware_version = {fw} (v" in p.stdout, p.stdout
+    for name in ("profile_digest", "param_table_digest"):
+        value = int(host[name].default)
+        assert f"{name} = 0x{value:06X} (matches this host: 0x{value:06X})" in p.stdout
+    for name in host:
+        p = turbot(sim, "config", "set", name, "1")
+        assert_user_error(p, ExitCode.REFUSED, f"config set {name} refused: PARAM_READ_ONLY (15)")
+    p = turbot(sim, "config", "get", "firmware_version")
+    assert f"firmware_version = {fw} " in p.stdout  # unchanged
+    listing = turbot(sim, "config", "list").stdout.splitlines()
+    marked = [line for line in listing if "read-only" in line]
+    assert len(marked) == len(host) and all(line.split()[0] in host for line in marked)
+    # dump leaves them out; restore skips them when a dump lists them.
+    dump = tmp_path / "params.json"
+    assert turbot(sim, "config", "dump", str(dump), timeout=120).returncode == 0
+    values = json.loads(dump.read_text())
+    assert not set(host) & set(values)
+    listed = tmp_path / "listed.json"
+    listed.write_text(
+        json.dumps({"pid_kp[3]": 300.0, "firmware_version": 1.0, "profile_digest": 5.0})
+    )
+    p = turbot(sim, "config", "restore", str(listed))
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "restored 1 parameters" in p.stdout, p.stdout
+    assert "skipped read-only firmware_version, profile_digest" in p.stdout, p.stdout
 
 
 def test_record_export_plot_replay(sim, tmp_path: Path):
