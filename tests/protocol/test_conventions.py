@@ -134,6 +134,15 @@ def test_parameter_table_generates(tmp_path: Path):
     )
     header = (out / "turbot_params.h").read_text()
     assert "kCount" in header and "kKappa" in header
+    # The identity values compiled in are the ones this host computes (one
+    # function, turbot.profile), outside the stored table.
+    from turbot.profile import identity
+
+    for p in identity():
+        name = "k" + "".join(part.capitalize() for part in p.name.split("_"))
+        assert f"inline constexpr float {name} = {p.default!r}f;" in header, name
+        assert f"{{0x{p.id:03X}, {name}}}" in (out / "turbot_params.cpp").read_text()
+    assert f"kIdentityCount = {len(identity())};" in header
     params = tomllib.loads((protocol_dir() / "parameters.toml").read_text())
     ids = [p["id"] for p in params["scalar"]]
     ids += [p["id_base"] + j for p in params["per_joint"] for j in range(10)]
