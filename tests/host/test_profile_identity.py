@@ -114,6 +114,9 @@ def test_identity_values_are_exact_float32_integers() -> None:
         assert 0x0F0 <= p.id <= 0x0FF
         assert p.default == int(p.default) and float(np.float32(p.default)) == p.default
         assert p.doc and p.doc.endswith(".")
+        # No value passes the host's own check, not even the one in force.
+        with pytest.raises(ValueError, match=f"{p.name} is read-only"):
+            p.check(p.default)
 
 
 def test_identity_table_is_checked(tmp_path: Path) -> None:

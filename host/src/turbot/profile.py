@@ -90,6 +90,8 @@ class Param:
         return self.name.split("[")[0]
 
     def check(self, value: float) -> None:
+        if self.read_only:
+            raise ValueError(f"{self.name} is read-only (it says what the firmware was built from)")
         if not math.isfinite(value):
             raise ValueError(f"{self.name}: {value} is not a finite number")
         if not self.minimum <= value <= self.maximum:
