@@ -95,8 +95,11 @@ def test_status_once_and_json(sim):
     p = turbot(sim, "status", "--once")
     assert p.returncode == 0, p.stderr
     assert "unit 1: PREOP" in p.stdout and "q_ins" in p.stdout
+    # A monitor sends nothing unless asked to read the identity.
+    assert "profile: not read (passive" in p.stdout, p.stdout
+    p = turbot(sim, "status", "--once", "--identity")
     assert "firmware: 0." in p.stdout and "profile: matches" in p.stdout, p.stdout
-    doc = json.loads(turbot(sim, "status", "--json").stdout)
+    doc = json.loads(turbot(sim, "status", "--json", "--identity").stdout)
     assert doc["state"] == "PREOP" and len(doc["joints"]) == 10
     host = {p.name: int(p.default) for p in identity()}
     assert doc["identity"]["profile"] == "matches"
@@ -138,7 +141,7 @@ def test_a_host_with_another_profile_refuses_to_move(sim, tmp_path: Path):
     assert after["state"] == "READY", after
     for a, b in zip(after["joints"], before["joints"], strict=True):
         assert a["position_mm"] == pytest.approx(b["position_mm"], abs=0.002), a  # held, not moved
-    p = turbot(sim, "status", "--once", env=other)
+    p = turbot(sim, "status", "--once", "--identity", env=other)
     assert p.returncode == 0 and "profile: DIFFERS: profile_digest" in p.stdout, p.stdout
     p = turbot(sim, "config", "get", "profile_digest", env=other)
     assert p.returncode == 0 and "DIFFERS from this host" in p.stdout, p.stdout

@@ -20,6 +20,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--once", action="store_true", help="print one snapshot and exit")
     p.add_argument("--json", action="store_true", help="one JSON snapshot (implies --once)")
     p.add_argument("--period", type=float, default=0.5, help="refresh period in s (live mode)")
+    p.add_argument(
+        "--identity",
+        action="store_true",
+        help="also read the firmware version and profile digests (sends parameter reads, "
+        "which a monitor otherwise never does: only when no other host is configuring)",
+    )
     p.set_defaults(handler=run)
 
 
@@ -43,6 +49,11 @@ def identity_summary(sup: Supervisor) -> dict:
             f"{n} unit 0x{ident.values[n]:06X} host 0x{host[n]:06X}" for n in ident.differing()
         )
     return {"firmware": ident.firmware_version(), "profile": verdict, **ident.values}
+
+
+# The monitor sends nothing by default: its parameter reads would move the
+# unit's PARAM_REQUEST counter under a host that is configuring the unit.
+NOT_READ = {"firmware": None, "profile": "not read (passive; --identity reads it)"}
 
 
 def snapshot(sup: Supervisor, ident: dict | None = None) -> dict:
@@ -78,7 +89,7 @@ def snapshot(sup: Supervisor, ident: dict | None = None) -> dict:
         "diag": sup.status.diag,
         "joints": joints,
         "recent_faults": [f.words() for f in sup.faults[-5:]],
-        "identity": ident if ident is not None else identity_summary(sup),
+        "identity": ident if ident is not None else NOT_READ,
     }
 
 
@@ -126,15 +137,15 @@ def run(args: argparse.Namespace) -> int:
     with connected(args, passive=True) as sup:
         # one full joint-status round after the heartbeat
         sup.wait_for(lambda: all(math.isfinite(x) for x in sup.telemetry.latest_position_mm), 0.5)
+        ident = identity_summary(sup) if args.identity else NOT_READ
         if args.json:
-            print(json.dumps(snapshot(sup), indent=2))
+            print(json.dumps(snapshot(sup, ident), indent=2))
             return int(ExitCode.OK)
         if args.once:
-            print(render(snapshot(sup)))
+            print(render(snapshot(sup, ident)))
             return int(ExitCode.OK)
-        ident = identity_summary(sup)  # once per session (the supervisor caches it)
         while True:
-            if str(ident["profile"]).startswith("not read while"):  # read when it may be
-                ident = identity_summary(sup)
+            if args.identity and str(ident["profile"]).startswith("not read while"):
+                ident = identity_summary(sup)  # read when it may be (cached once read)
             print("\x1b[2J\x1b[H" + render(snapshot(sup, ident)), flush=True)
             time.sleep(args.period)
