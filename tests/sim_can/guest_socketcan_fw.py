@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import signal
+import socket
 import subprocess
 import time
 from pathlib import Path
@@ -62,6 +63,15 @@ def main() -> int:
         text=True,
     )
     bus = can.Bus(interface="socketcan", channel="vcan0")
+    # A Python reader in an emulated guest is slow: a deep receive buffer so
+    # that what is counted is what the unit sent, not what this socket lost.
+    bus.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+    # Count from the unit's first heartbeat: its start-up is not its rates.
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        m = bus.recv(0.1)
+        if m is not None and m.arbitration_id == 0x401:
+            break
     out["before"] = collect(bus, 1.0)
     for msg in (
         can.Message(arbitration_id=0x0C2, data=bytes(8), is_extended_id=False),  # node 2

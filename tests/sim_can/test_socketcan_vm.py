@@ -68,7 +68,8 @@ def test_telemetry_on_vcan0(vm_run):
     # window vary; their ratios follow the DBC.
     js, cs, hb = (before.get(k, 0) for k in ("0x2C1", "0x301", "0x401"))
     assert js > 200 and hb >= 2
-    assert js / cs == pytest.approx(1000 / 300, rel=0.1)
+    can_stats = vm_run["stats"]["can"]
+    assert js / cs == pytest.approx(1000 / 300, rel=0.1), (js, cs, hb, can_stats)
 
 
 def test_kernel_filter_passes_only_this_nodes_frames(vm_run):
