@@ -8,82 +8,52 @@ are in tests/hil and tests/cli.
 from __future__ import annotations
 
 import itertools
-import threading
 import time
 
 import can
 import pytest
+from scripted_unit import ScriptedUnit
 from turbot.protocol import Codec, e2e, function_of
 from turbot.supervisor import NodeState, NoUnit, Refused, SetpointStreamer, Supervisor
 
 _channels = itertools.count()
 
 
-class Responder:
+class Responder(ScriptedUnit):
     """Answers like a unit: heartbeat, COMMAND_RESULT, PARAM_RESPONSE."""
 
     def __init__(self, channel: str, refuse: dict[str, int] | None = None, silent=False):
-        self.bus = can.Bus(interface="virtual", channel=channel)
-        self.codec = Codec()
+        super().__init__(channel)
         self.refuse = refuse or {}
         self.silent = silent
         self.received: list[can.Message] = []
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.loop, daemon=True)
-        self.thread.start()
+        self.start()
 
-    def send(self, name, signals):
-        frame_id, data = self.codec.encode(name, signals)
-        self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
-
-    def loop(self):
-        last_hb = 0.0
-        while not self.stop.is_set():
-            if not self.silent and time.monotonic() - last_hb > 0.05:
-                self.send(
-                    "UNIT_HEARTBEAT",
-                    {
-                        "state": 3,
-                        "fault_code": 0,
-                        "homed_mask": 1023,
-                        "latched_faults": 0,
-                        "uptime_s": 1.0,
-                    },
-                )
-                last_hb = time.monotonic()
-            msg = self.bus.recv(timeout=0.01)
-            if msg is None or self.silent:
-                continue
-            self.received.append(msg)
-            d = self.codec.decode(msg.arbitration_id, bytes(msg.data))
-            if d.name == "PARAM_REQUEST":
-                self.send(
-                    "PARAM_RESPONSE",
-                    {
-                        "op": d.signals["op"],
-                        "param_id": d.signals["param_id"],
-                        "counter": d.signals["counter"],
-                        "result": 0,
-                        "value": d.signals["value"] + 1.0,
-                    },
-                )
-            elif d.name in ("NODE_CONTROL", "JOINT_SETPOINT", "HOMING_COMMAND"):
-                code = self.refuse.get(d.name, 0)
-                self.send(
-                    "COMMAND_RESULT",
-                    {
-                        "command_id": function_of(msg.arbitration_id),
-                        "counter": d.signals["counter"],
-                        "result": code,
-                        "detail": 2 if code else 255,
-                        "state": 3,
-                    },
-                )
-
-    def close(self):
-        self.stop.set()
-        self.thread.join()
-        self.bus.shutdown()
+    def answer(self, msg, name, signals):
+        self.received.append(msg)
+        if name == "PARAM_REQUEST":
+            self.send(
+                "PARAM_RESPONSE",
+                {
+                    "op": signals["op"],
+                    "param_id": signals["param_id"],
+                    "counter": signals["counter"],
+                    "result": 0,
+                    "value": signals["value"] + 1.0,
+                },
+            )
+        elif name in ("NODE_CONTROL", "JOINT_SETPOINT", "HOMING_COMMAND"):
+            code = self.refuse.get(name, 0)
+            self.send(
+                "COMMAND_RESULT",
+                {
+                    "command_id": function_of(msg.arbitration_id),
+                    "counter": signals["counter"],
+                    "result": code,
+                    "detail": 2 if code else 255,
+                    "state": 3,
+                },
+            )
 
 
 @pytest.fixture

@@ -6,11 +6,11 @@ PARAM_REQUEST counter resync a passive monitor needs."""
 from __future__ import annotations
 
 import itertools
-import threading
 import time
 
 import can
 import pytest
+from scripted_unit import ScriptedUnit
 from turbot.exitcodes import ExitCode
 from turbot.profile import identity
 from turbot.protocol import Codec, function_of
@@ -22,7 +22,7 @@ IDS = {p.id: p.name for p in identity()}
 CODES = {v: k for k, v in Codec().choices("COMMAND_RESULT", "result").items()}
 
 
-class IdentityUnit:
+class IdentityUnit(ScriptedUnit):
     """Heartbeats READY and answers PARAM_REQUEST READs of the identity ids.
 
     ``values`` overrides the host's values by name; a name in ``unknown`` is
@@ -40,8 +40,7 @@ class IdentityUnit:
         silent_params: bool = False,
         last_counter: int | None = None,
     ) -> None:
-        self.bus = can.Bus(interface="virtual", channel=channel)
-        self.codec = Codec()
+        super().__init__(channel)
         self.values = {**HOST, **(values or {})}
         self.unknown = unknown
         self.silent_params = silent_params
@@ -49,13 +48,7 @@ class IdentityUnit:
         self.last = last_counter or 0
         self.reads: list[int] = []
         self.refused: list[str] = []
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.loop, daemon=True)
-        self.thread.start()
-
-    def send(self, name: str, signals: dict) -> None:
-        frame_id, data = self.codec.encode(name, signals)
-        self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+        self.start()
 
     def judge(self, counter: int) -> str:
         if not self.synced:
@@ -69,61 +62,38 @@ class IdentityUnit:
         self.last = counter
         return "OK" if delta <= 15 else "STALE_COUNTER"  # a jump: refused, resynced
 
-    def loop(self) -> None:
-        last_hb = 0.0
-        while not self.stop.is_set():
-            if time.monotonic() - last_hb > 0.05:
-                self.send(
-                    "UNIT_HEARTBEAT",
-                    {
-                        "state": 3,
-                        "fault_code": 0,
-                        "homed_mask": 1023,
-                        "latched_faults": 0,
-                        "uptime_s": 1.0,
-                    },
-                )
-                last_hb = time.monotonic()
-            msg = self.bus.recv(timeout=0.01)
-            if msg is None or self.silent_params:
-                continue
-            d = self.codec.decode(msg.arbitration_id, bytes(msg.data))
-            if d.name != "PARAM_REQUEST":
-                continue
-            counter = int(d.signals["counter"])
-            verdict = self.judge(counter)
-            if verdict != "OK":
-                self.refused.append(verdict)
-                self.send(
-                    "COMMAND_RESULT",
-                    {
-                        "command_id": function_of(msg.arbitration_id),
-                        "counter": counter,
-                        "result": CODES[verdict],
-                        "detail": 255,
-                        "state": 3,
-                    },
-                )
-                continue
-            pid = int(d.signals["param_id"])
-            self.reads.append(pid)
-            name = IDS.get(pid)
-            known = name is not None and name not in self.unknown
+    def answer(self, msg: can.Message, name: str, signals: dict) -> None:
+        if self.silent_params or name != "PARAM_REQUEST":
+            return
+        counter = int(signals["counter"])
+        verdict = self.judge(counter)
+        if verdict != "OK":
+            self.refused.append(verdict)
             self.send(
-                "PARAM_RESPONSE",
+                "COMMAND_RESULT",
                 {
-                    "op": d.signals["op"],
-                    "param_id": pid,
+                    "command_id": function_of(msg.arbitration_id),
                     "counter": counter,
-                    "result": 0 if known else CODES["PARAM_UNKNOWN"],
-                    "value": float(self.values[name]) if known else 0.0,
+                    "result": CODES[verdict],
+                    "detail": 255,
+                    "state": 3,
                 },
             )
-
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join()
-        self.bus.shutdown()
+            return
+        pid = int(signals["param_id"])
+        self.reads.append(pid)
+        entry = IDS.get(pid)
+        known = entry is not None and entry not in self.unknown
+        self.send(
+            "PARAM_RESPONSE",
+            {
+                "op": signals["op"],
+                "param_id": pid,
+                "counter": counter,
+                "result": 0 if known else CODES["PARAM_UNKNOWN"],
+                "value": float(self.values[entry]) if known else 0.0,
+            },
+        )
 
 
 @pytest.fixture
