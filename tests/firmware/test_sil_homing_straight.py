@@ -39,13 +39,13 @@ def half_play_mm(j: int) -> float:
     return 0.5 * joint_profile(j)["backlash_mm"]
 
 
-def homed_unit(seed: int, *, compensated: bool) -> sil.SilUnit:
+def homed_unit(seed: int, *, compensated: bool, mode: int = 1) -> sil.SilUnit:
     rng = random.Random(seed)
     start = [rng.uniform(-0.5, 0.5) for _ in range(BACKBONES)] + [rng.uniform(-5, 5)]
     u = sil.SilUnit(seed=seed, initial_backbone_mm=start)
     if compensated:
         for j in range(BACKBONES):
-            assert u.write_param(u.param_index(BACKLASH_MODE + j), 1.0) == 0
+            assert u.write_param(u.param_index(BACKLASH_MODE + j), float(mode)) == 0
             assert u.write_param(u.param_index(LAMBDA_POS + j), half_play_mm(j)) == 0
             assert u.write_param(u.param_index(LAMBDA_NEG + j), half_play_mm(j)) == 0
     assert u.home(), (u.state, u.faults())
@@ -58,9 +58,11 @@ def true_bends_deg(u: sil.SilUnit) -> list[float]:
     return [abs(math.degrees(HALF_PI - psi[2 * s])) for s in range(3)]
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 9])
-def test_homing_with_known_backlash_leaves_every_segment_straight(seed: int) -> None:
-    u = homed_unit(seed, compensated=True)
+@pytest.mark.parametrize(("seed", "mode"), [(1, 1), (2, 1), (3, 1), (9, 1), (1, 2), (9, 2)])
+def test_homing_with_known_backlash_leaves_every_segment_straight(seed: int, mode: int) -> None:
+    # mode 1: sign model (Eq. 5.10), 2: smooth model (Eq. 8.64); the hand-over
+    # presets either to the taken-up forward state.
+    u = homed_unit(seed, compensated=True, mode=mode)
     assert max(true_bends_deg(u)) <= STRAIGHT_DEG, true_bends_deg(u)
     for j in range(BACKBONES):
         # The nut at +lambda+, the backbone at 0, and the unit says so: the
