@@ -117,6 +117,9 @@ def test_home_all_joints(sim):
     assert p.returncode == 0, p.stdout + p.stderr
     assert "10/10 joints done" in p.stdout
     assert p.stdout.count(" ok ") == 10 and "unit is READY" in p.stdout
+    # The profile's default: no compensation, so homing cannot promise straight.
+    assert "backlash compensation off on q11, q12, q13, q21" in p.stdout, p.stdout
+    assert "calibrate backlash --save, then home again" in p.stdout
 
 
 def test_a_host_with_another_profile_refuses_to_move(sim, tmp_path: Path):

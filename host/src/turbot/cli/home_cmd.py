@@ -9,7 +9,7 @@ import time
 from turbot.cli.common import add_unit_arguments, connected, progress_bar
 from turbot.errors import describe
 from turbot.exitcodes import ExitCode, UserError
-from turbot.profile import JOINT_COUNT, JOINT_NAMES
+from turbot.profile import INSERTION_JOINT, JOINT_COUNT, JOINT_NAMES, param_by_name
 from turbot.supervisor import NodeState, Supervisor, UnitFault
 
 
@@ -108,6 +108,20 @@ def _draw(sup: Supervisor, joints: list[int], final: bool = False) -> None:
         )
 
 
+def straightness_note(sup: Supervisor, joints: list[int]) -> str:
+    """What homing could do for the backbones' play (firmware core/homing.h):
+    with the compensation's lambda known the nuts end at +lambda+ and the
+    robot is straight; without it each backbone rests where friction left it."""
+    off = [j for j in joints if sup.param("READ", param_by_name(f"backlash_mode[{j}]").id) == 0.0]
+    if not off:
+        return "backlash compensation on: nuts at +lambda+, backbones at straight"
+    names = ", ".join(JOINT_NAMES[j] for j in off)
+    return (
+        f"backlash compensation off on {names}: those backbones rest within their play, so "
+        "the robot may not be straight (turbot calibrate backlash --save, then home again)"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     joints = parse_joints(args.joints)
     with connected(args, moves=True) as sup:
@@ -123,6 +137,8 @@ def run(args: argparse.Namespace) -> int:
                 f"{h.get('pot_minus_encoder_um', 0):>11.1f}" + ("" if ok else f"  {describe(code)}")
             )
         print(f"unit is {sup.state_name()}")
+        if not failed and any(j != INSERTION_JOINT for j in result):
+            print(straightness_note(sup, [j for j in result if j != INSERTION_JOINT]))
         if failed or sup.status.state != NodeState.READY:
             for f in sup.faults:
                 print(f"fault: {f.words()}")
