@@ -188,7 +188,7 @@ bool ParamStore::save(const float (&values)[params::kCount]) {
     }
   }
   if (!nvm_->write(base + 4, hdr + 4, kHeaderBytes - 4)) return false;
-  uint8_t crc_bytes[4];
+  uint8_t crc_bytes[kSlotBytes - kCrcOffset] = {};  // CRC + padding
   put_u32(crc_bytes, crc);
   if (!nvm_->write(base + kCrcOffset, crc_bytes, sizeof crc_bytes)) return false;
   if (!nvm_->write(base, hdr, 4)) return false;

@@ -7,6 +7,7 @@
 //          8   u32 sequence number (wraps; compared modulo 2^32)
 //         12   count x f32 values
 //   12 + 4 n   u32 CRC-32/IEEE over bytes 0 .. 12 + 4 n - 1
+//   16 + 4 n   zero padding to a multiple of 8 bytes (written with the CRC)
 // save() erases the OLDER slot (or an invalid one) and programs it in the
 // order values, version/count/sequence, CRC, magic last: a power cut at any
 // byte leaves that slot invalid and the other slot, the last good set, intact.
@@ -39,7 +40,13 @@ class ParamStore {
   static constexpr uint32_t kMagic = 0x53504254u;  // "TBPS"
   static constexpr uint16_t kFormatVersion = 1;
   static constexpr size_t kHeaderBytes = 12;
-  static constexpr size_t kSlotBytes = kHeaderBytes + 4u * params::kCount + 4u;
+  // A slot ends on a whole flash program unit: the STM32G4 programs 64-bit
+  // double words, so zero padding follows the CRC when 16 + 4 n is not a
+  // multiple of 8 (an odd parameter count).
+  static constexpr size_t kProgramUnitBytes = 8;
+  static constexpr size_t kCrcEndBytes = kHeaderBytes + 4u * params::kCount + 4u;
+  static constexpr size_t kSlotBytes =
+      (kCrcEndBytes + kProgramUnitBytes - 1) / kProgramUnitBytes * kProgramUnitBytes;
   static constexpr size_t kSlotStride = 4096;
   static constexpr size_t kRequiredBytes = 2 * kSlotStride;
   static_assert(kSlotBytes <= kSlotStride, "parameter set outgrew its slot");

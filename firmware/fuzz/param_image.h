@@ -17,8 +17,8 @@ using turbot::core::ParamStore;
 inline void seal_slot(uint8_t* mem, size_t base) {
   const uint32_t magic = ParamStore::kMagic;
   std::memcpy(mem + base, &magic, 4);
-  const size_t crc_at = base + ParamStore::kSlotBytes - 4;
-  const uint32_t crc = turbot::core::crc32(mem + base, ParamStore::kSlotBytes - 4);
+  const size_t crc_at = base + ParamStore::kCrcEndBytes - 4;
+  const uint32_t crc = turbot::core::crc32(mem + base, ParamStore::kCrcEndBytes - 4);
   std::memcpy(mem + crc_at, &crc, 4);
 }
 

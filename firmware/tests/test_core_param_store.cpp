@@ -74,7 +74,7 @@ void wr32(uint8_t* p, uint32_t v) {
 // Rewrite a slot's CRC after a deliberate edit, so only the edited field is wrong.
 void fix_crc(ArrayNvm& nvm, int slot) {
   uint8_t* base = nvm.mem + slot * ParamStore::kSlotStride;
-  const size_t n = ParamStore::kSlotBytes - 4;
+  const size_t n = ParamStore::kCrcEndBytes - 4;
   wr32(base + n, turbot::core::crc32(base, n));
 }
 
@@ -184,7 +184,7 @@ uint8_t* slot_b(ArrayNvm& n) { return n.mem + ParamStore::kSlotStride; }
 
 void test_corruptions() {
   expect_fallback([](ArrayNvm& n) { slot_b(n)[100] ^= 0x04; }, "flipped value bit (CRC)");
-  expect_fallback([](ArrayNvm& n) { slot_b(n)[ParamStore::kSlotBytes - 1] ^= 0x80; }, "CRC byte");
+  expect_fallback([](ArrayNvm& n) { slot_b(n)[ParamStore::kCrcEndBytes - 1] ^= 0x80; }, "CRC byte");
   expect_fallback(
       [](ArrayNvm& n) {
         wr32(slot_b(n) + 4, rd32(slot_b(n) + 4) + 1);  // version 2, CRC made consistent

@@ -60,7 +60,7 @@ import tempfile
 from pathlib import Path
 
 from turbot import sil
-from turbot.profile import joint_profile
+from turbot.profile import joint_profile, parameters
 
 KEYS = (
     "core.tick_ns_median",
@@ -83,10 +83,12 @@ KEYS = (
 HALF_PI = math.pi / 2
 JOINTS = 10
 BACKBONES = 9
-# Parameter indices (turbot_params.h order: 6 scalars, then per-joint blocks of 10).
-P_BACKLASH_MODE = 96
-P_LAMBDA_POS = 106
-P_LAMBDA_NEG = 116
+# Flat parameter indices (the firmware's turbot_params.h order is the table's
+# expansion order, turbot.profile.parameters()).
+_INDEX = {p.name: i for i, p in enumerate(parameters())}
+P_BACKLASH_MODE = _INDEX["backlash_mode[0]"]
+P_LAMBDA_POS = _INDEX["backlash_lambda_pos_mm[0]"]
+P_LAMBDA_NEG = _INDEX["backlash_lambda_neg_mm[0]"]
 POWER_UP_MM = [0.35, -0.42, 0.07, 0.61, -0.28, 0.15, 1.1, -0.9, 0.45, 4.0]
 
 
