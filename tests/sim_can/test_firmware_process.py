@@ -73,19 +73,19 @@ class Firmware:
         return json.loads(self.stats_path.read_text())
 
 
-# Nodes already waited for, per control connection: a firmware that was just
-# stopped may still be listed (its disconnect not yet processed by the
-# server), and a restarted one has the same name: only a new node counts.
-_JOINED: set[tuple[int, int]] = set()
-
-
 def wait_for_node(ctl: Client, name: str, timeout: float = 5.0) -> None:
+    # Node ids already waited for, kept on the control connection itself (a
+    # set keyed by id(ctl) went wrong: CPython reuses a collected client's id
+    # for the next test's, whose new server numbers its nodes from 1 again).
+    # A firmware that was just stopped may still be listed (its disconnect
+    # not yet processed by the server), and a restarted one has the same
+    # name: only a new node counts.
+    joined: set[int] = ctl.__dict__.setdefault("_joined_nids", set())
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         for n in ctl.stats()["nodes"]:
-            key = (id(ctl), n["nid"])
-            if n["name"] == name and n["rx_open"] and key not in _JOINED:
-                _JOINED.add(key)
+            if n["name"] == name and n["rx_open"] and n["nid"] not in joined:
+                joined.add(n["nid"])
                 return
         time.sleep(0.02)
     raise AssertionError(f"{name} never joined the bus")
