@@ -32,7 +32,6 @@ bool Unit::init(const hal::Hal& hal, uint8_t node_id) {
   ticks_ = 0;
   now_us_ = hal_.clock->now_us();
   start_us_ = now_us_;
-  last_tick_us_ = now_us_;
 
   homing_ = Homing();
   pot_monitor_ = PotEncoderMonitor();
@@ -111,11 +110,9 @@ float Unit::seconds_since(uint64_t since_us) const {
 void Unit::tick() {
   if (!initialized_ || shut_down_) return;
   now_us_ = hal_.clock->now_us();
-  const uint64_t gap_us = now_us_ - last_tick_us_;
-  last_tick_us_ = now_us_;
   ++ticks_;
   process_rx();  // e-stop first, then bus events and the other frames
-  run_deadlines(gap_us);
+  run_deadlines();
   read_sensors();
   if (state_ == NodeState::kHoming) run_homing();
   run_pot_monitor();
@@ -133,15 +130,8 @@ void Unit::read_sensors() {
   }
 }
 
-void Unit::run_deadlines(uint64_t gap_us) {
+void Unit::run_deadlines() {
   if (state_ != NodeState::kEnabled) return;
-  // ODrive-style: a control loop that did not run has not controlled. The
-  // drives held their last duty through the gap; stop under control now.
-  const auto deadline_us = static_cast<uint64_t>(params_[params::kDeadlineFaultMs] * 1000.0f);
-  if (gap_us > deadline_us) {
-    raise_fault(code::kDeadlineMissed, 255, static_cast<float>(gap_us) * 1e-3f);
-    return;
-  }
   const auto timeout_us = static_cast<uint32_t>(params_[params::kWatchdogTimeoutMs] * 1000.0f);
   if (!watchdog_stopping_ && watchdog_.expired(now_us_, timeout_us)) {
     // moteus-style timeout: a controlled stop first, the fault once at rest.

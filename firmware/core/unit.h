@@ -203,7 +203,7 @@ class Unit {
   void raise_fault(uint8_t code, uint8_t joint, float value);
   void clear_faults();
   void estop_now();
-  void run_deadlines(uint64_t gap_us);
+  void run_deadlines();
   void read_sensors();
   void run_homing();
   void run_pot_monitor();
@@ -258,7 +258,6 @@ class Unit {
   uint64_t ticks_ = 0;
   uint64_t now_us_ = 0;
   uint64_t start_us_ = 0;
-  uint64_t last_tick_us_ = 0;  // clock at the previous tick (DEADLINE_MISSED)
 
   float params_[params::kCount] = {};
   float scratch_params_[params::kCount] = {};

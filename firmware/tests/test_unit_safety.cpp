@@ -219,53 +219,6 @@ void test_host_lost() {
   CHECK(has_fault(*r2, code::kHostLost));
 }
 
-// One tick after the control loop was absent for gap_ms (the clock jumps).
-void stall_then_tick(rig::Rig& r, int gap_ms) {
-  r.clock.advance_us(static_cast<uint64_t>(gap_ms - 1) * 1000u);
-  r.step();
-}
-
-void test_deadline_missed() {
-  const int limit_ms = static_cast<int>(params::kTable[params::kDeadlineFaultMs].default_value);
-  CHECK_EQ(limit_ms, static_cast<int>(turbot::profile::kControlDeadlineFaultMs));
-  {
-    // A gap of exactly the limit is tolerated (the watchdog, fed just before,
-    // is not due either).
-    auto r = enabled_rig();
-    r->step(20);
-    stall_then_tick(*r, limit_ms);
-    CHECK(r->unit.state() == NodeState::kEnabled);
-    CHECK_EQ(r->unit.faults().count(), 0);
-  }
-  {
-    // One millisecond more: DEADLINE_MISSED with the gap as its value, a
-    // controlled stop (drives stay on, holding).
-    auto r = enabled_rig();
-    r->step(20);
-    stall_then_tick(*r, limit_ms + 1);
-    CHECK(r->unit.state() == NodeState::kFault);
-    CHECK(has_fault(*r, code::kDeadlineMissed));
-    CHECK_NEAR(r->unit.faults().at(0).value, static_cast<float>(limit_ms + 1), 1e-3f);
-    CHECK(r->unit.drives_powered());
-  }
-  {
-    // Outside ENABLED no host motion is being followed: READY holds on.
-    auto r = std::make_unique<rig::Rig>();
-    CHECK(r->home());
-    stall_then_tick(*r, 5 * limit_ms);
-    CHECK(r->unit.state() == NodeState::kReady);
-    CHECK_EQ(r->unit.faults().count(), 0);
-  }
-  {
-    // The limit is a parameter: a hardware unit sets a few ms.
-    auto r = enabled_rig();
-    CHECK_EQ(r->unit.write_param(params::kDeadlineFaultMs, 5.0f), code::kOk);
-    r->step(20);
-    stall_then_tick(*r, 6);
-    CHECK(has_fault(*r, code::kDeadlineMissed));
-  }
-}
-
 void test_following_error() {
   auto r = enabled_rig();
   // No effort available on joint 4: it cannot follow a jog.
@@ -392,7 +345,6 @@ int main() {
   test_watchdog_decelerate_and_hold();
   test_jogs_do_not_feed_the_watchdog();
   test_host_lost();
-  test_deadline_missed();
   test_following_error();
   test_effort_limit();
   test_pot_encoder_mismatch();

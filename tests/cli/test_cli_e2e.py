@@ -32,18 +32,15 @@ pytestmark = pytest.mark.slow
 # setpoint groups (steal 5-15 %, seen in this project's CI), and one
 # WATCHDOG_TIMEOUT then cascades through the suite's shared unit. So the
 # unit under the CLI gets a longer watchdog, through its own parameter, as a
-# user could, and the same bound on its own loop's gaps (deadline_fault_ms,
-# DEADLINE_MISSED; the same stalls hit turbot-fw); every other check of the
-# suite is unchanged.
+# user could; every other check of the suite is unchanged.
 CLI_WATCHDOG_MS = 250.0
 
 
 @pytest.fixture(scope="module")
 def sim():
     with SimulatedUnit() as unit:
-        for name in ("watchdog_timeout_ms", "deadline_fault_ms"):
-            p = turbot(unit, "config", "set", name, f"{CLI_WATCHDOG_MS:g}")
-            assert p.returncode == 0, p.stdout + p.stderr
+        p = turbot(unit, "config", "set", "watchdog_timeout_ms", f"{CLI_WATCHDOG_MS:g}")
+        assert p.returncode == 0, p.stdout + p.stderr
         yield unit
 
 

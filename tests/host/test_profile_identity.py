@@ -84,7 +84,7 @@ def test_param_table_digest_follows_ids_ranges_defaults_not_docs(tmp_path: Path)
             'name = "diag_period_ms"\nid = 0x006\nmin = 10\n',
             'name = "diag_period_ms"\nid = 0x006\nmin = 11\n',
         ),
-        ('name = "deadline_fault_ms"\nid = 0x007', 'name = "deadline_fault_ms"\nid = 0x008'),
+        ('name = "diag_period_ms"\nid = 0x006', 'name = "diag_period_ms"\nid = 0x007'),
         ('name = "diag_period_ms"', 'name = "diag_period"'),
         (
             'default = 300.0\nunit = "1/mm"\ndoc = "a_1',
