@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "array_nvm.h"
 #include "check.h"
 #include "core/codes.h"
 #include "core/e2e.h"
@@ -69,32 +70,7 @@ class RestSensors : public turbot::hal::Encoders, public turbot::hal::Adc {
   uint16_t pot_raw(int) override { return 2048; }
 };
 
-class ArrayNvm : public turbot::hal::Nvm {
- public:
-  static constexpr size_t kBytes = ParamStore::kRequiredBytes;
-  uint8_t mem[kBytes];
-  int writes = 0;
-  ArrayNvm() { std::memset(mem, 0xFF, sizeof mem); }
-  size_t size() const override { return kBytes; }
-  bool read(size_t off, void* dst, size_t len) override {
-    if (off + len > kBytes) return false;
-    std::memcpy(dst, mem + off, len);
-    return true;
-  }
-  bool erase(size_t off, size_t len) override {
-    if (off + len > kBytes) return false;
-    ++writes;
-    std::memset(mem + off, 0xFF, len);
-    return true;
-  }
-  bool write(size_t off, const void* src, size_t len) override {
-    if (off + len > kBytes) return false;
-    ++writes;
-    const auto* p = static_cast<const uint8_t*>(src);
-    for (size_t i = 0; i < len; ++i) mem[off + i] &= p[i];
-    return true;
-  }
-};
+using test_nvm::ArrayNvm;
 
 // Static: the Unit and the NVM image are too big for a test's stack on the M4.
 QueueCan can;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "array_nvm.h"
 #include "check.h"
 #include "core/codes.h"
 #include "core/param_store.h"
@@ -16,31 +17,7 @@ namespace code = turbot::core::code;
 
 namespace {
 
-// A flash-like NVM over a static array (erase = 0xFF, program clears bits).
-class ArrayNvm : public turbot::hal::Nvm {
- public:
-  static constexpr size_t kBytes = ParamStore::kRequiredBytes;
-  uint8_t mem[kBytes];
-  bool fail_writes = false;
-  ArrayNvm() { std::memset(mem, 0xFF, sizeof mem); }
-  size_t size() const override { return kBytes; }
-  bool read(size_t off, void* dst, size_t len) override {
-    if (off + len > kBytes) return false;
-    std::memcpy(dst, mem + off, len);
-    return true;
-  }
-  bool erase(size_t off, size_t len) override {
-    if (off + len > kBytes || fail_writes) return false;
-    std::memset(mem + off, 0xFF, len);
-    return true;
-  }
-  bool write(size_t off, const void* src, size_t len) override {
-    if (off + len > kBytes || fail_writes) return false;
-    const auto* p = static_cast<const uint8_t*>(src);
-    for (size_t i = 0; i < len; ++i) mem[off + i] &= p[i];
-    return true;
-  }
-};
+using test_nvm::ArrayNvm;
 
 class SmallNvm : public ArrayNvm {
  public:
