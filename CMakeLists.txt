@@ -23,7 +23,7 @@ if(TURBOT_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-find_package(Python3 REQUIRED COMPONENTS Interpreter)
+include(firmware/tools/python_env.cmake)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
 enable_testing()

@@ -5,8 +5,6 @@ set(TURBOT_GEN_DIR ${CMAKE_BINARY_DIR}/generated)
 set(TURBOT_DBC ${CMAKE_SOURCE_DIR}/protocol/turbot.dbc)
 set(TURBOT_PROFILE ${CMAKE_SOURCE_DIR}/protocol/turbot_profile.toml)
 set(TURBOT_PARAMS ${CMAKE_SOURCE_DIR}/protocol/parameters.toml)
-set(TURBOT_HOST_PROFILE_PY ${CMAKE_SOURCE_DIR}/host/src/turbot/profile.py)
-set(TURBOT_HOST_VERSION_PY ${CMAKE_SOURCE_DIR}/host/src/turbot/__init__.py)
 
 # The C codec comes from the DBC at build time (cantools); never edited by hand.
 add_custom_command(
@@ -23,10 +21,11 @@ add_custom_command(
          ${TURBOT_GEN_DIR}/turbot_params.cpp
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/gen_config.py
           ${TURBOT_PROFILE} ${TURBOT_PARAMS} ${TURBOT_GEN_DIR}
-  # turbot.profile expands the table and computes the identity values (its
-  # digests; the version is turbot.__version__): a change there regenerates.
+  # The protocol package (tools/python_env.cmake) expands the table and
+  # computes the identity values (digests, protocol/VERSION): a change there
+  # regenerates.
   DEPENDS ${TURBOT_PROFILE} ${TURBOT_PARAMS} ${CMAKE_CURRENT_SOURCE_DIR}/tools/gen_config.py
-          ${TURBOT_HOST_PROFILE_PY} ${TURBOT_HOST_VERSION_PY}
+          ${TURBOT_PROTOCOL_PY}
   COMMENT "Generating profile and parameter headers"
   VERBATIM)
 

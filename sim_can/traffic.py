@@ -24,7 +24,17 @@ from pathlib import Path
 
 from .control import Client, SimCanError
 
-DEFAULT_DBC = Path(__file__).resolve().parent.parent / "protocol" / "turbot.dbc"
+
+def _turbot_dbc() -> Path:
+    """TURBot's DBC: the protocol package's copy, else the checkout's."""
+    try:
+        import turbot_protocol
+    except ImportError:
+        return Path(__file__).resolve().parent.parent / "protocol" / "turbot.dbc"
+    return turbot_protocol.path(turbot_protocol.DBC)
+
+
+DEFAULT_DBC = _turbot_dbc()
 PROBE_ID = 0x555
 FLOOD_ID = 0x556
 

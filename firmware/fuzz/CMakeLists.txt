@@ -22,7 +22,7 @@ get_filename_component(TURBOT_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/../.. ABSOLUTE)
 set(FW ${TURBOT_ROOT}/firmware)
 set(GEN ${CMAKE_BINARY_DIR}/generated)
 
-find_package(Python3 REQUIRED COMPONENTS Interpreter)
+include(${FW}/tools/python_env.cmake)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
 # Same generator commands as firmware/CMakeLists.txt.
@@ -38,8 +38,7 @@ add_custom_command(
   COMMAND ${Python3_EXECUTABLE} ${FW}/tools/gen_config.py ${TURBOT_ROOT}/protocol/turbot_profile.toml
           ${TURBOT_ROOT}/protocol/parameters.toml ${GEN}
   DEPENDS ${TURBOT_ROOT}/protocol/turbot_profile.toml ${TURBOT_ROOT}/protocol/parameters.toml
-          ${FW}/tools/gen_config.py ${TURBOT_ROOT}/host/src/turbot/profile.py
-          ${TURBOT_ROOT}/host/src/turbot/__init__.py
+          ${FW}/tools/gen_config.py ${TURBOT_PROTOCOL_PY}
   VERBATIM)
 
 # Sanitizers abort on the first report (a UB report is a crash, not a log line).

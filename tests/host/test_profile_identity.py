@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import turbot
+import turbot_protocol
 from turbot._paths import protocol_dir, repo_root
 from turbot.profile import (
     build_identity,
@@ -142,7 +143,15 @@ def test_firmware_version_has_one_source() -> None:
     for bad in ("1.2", "1.2.3rc1", "1.100.0", "1677.0.0"):
         with pytest.raises(ValueError):
             version_number(bad)
-    # The package metadata reads turbot.__version__ rather than holding a copy.
-    pyproject = tomllib.loads((repo_root() / "host" / "pyproject.toml").read_text())
-    assert "version" not in pyproject["project"] and "version" in pyproject["project"]["dynamic"]
-    assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "turbot.__version__"}
+    # protocol/VERSION is the one copy: the protocol package reads it, turbot
+    # re-exports it, and every distribution's metadata reads it (host/VERSION
+    # and sim_can/VERSION are links to it).
+    assert turbot.__version__ == turbot_protocol.__version__
+    assert turbot_protocol.__version__ == (repo_root() / "protocol" / "VERSION").read_text().strip()
+    for dist in ("protocol", "host", "sim_can"):
+        pyproject = tomllib.loads((repo_root() / dist / "pyproject.toml").read_text())
+        assert "version" not in pyproject["project"], dist
+        assert "version" in pyproject["project"]["dynamic"], dist
+        assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"file": "VERSION"}, dist
+        version_file = repo_root() / dist / "VERSION"
+        assert version_file.resolve() == (repo_root() / "protocol" / "VERSION").resolve(), dist

@@ -1,6 +1,8 @@
 """Host side of the TURBot actuation unit: kinematics, supervision and CLI."""
 
-# The project's one version (MAJOR.MINOR.PATCH): the package metadata reads it
-# (host/pyproject.toml) and the firmware reports it as parameter
-# firmware_version (major*10000 + minor*100 + patch, turbot.profile).
-__version__ = "0.1.0"
+# The project's one version (MAJOR.MINOR.PATCH) lives in protocol/VERSION: the
+# firmware reports it as parameter firmware_version (turbot_protocol.table),
+# and this package's metadata reads the same file (host/VERSION links to it).
+from turbot_protocol import __version__
+
+__all__ = ["__version__"]

@@ -12,7 +12,6 @@ import contextlib
 import os
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -39,9 +38,7 @@ def firmware_binary() -> Path:
 
 
 def _sim_can():
-    root = str(repo_root())
-    if root not in sys.path:
-        sys.path.insert(0, root)
+    """sim_can's launcher (the sim-can distribution, a dependency of turbot)."""
     import sim_can.launch
 
     return sim_can.launch

@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from collections import defaultdict
 from pathlib import Path
 
-from turbot._paths import repo_root
 from turbot.cli.record_cmd import decode_log, read_log
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import JOINT_NAMES
@@ -26,9 +24,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _frame_bits():
-    root = str(repo_root())
-    if root not in sys.path:
-        sys.path.insert(0, root)
     from sim_can.bitstream import frame_bits
 
     return frame_bits
