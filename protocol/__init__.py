@@ -15,7 +15,6 @@ parameter table and computes the identity values the unit reports.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 DIRECTORY = Path(__file__).resolve().parent
 DBC = "turbot.dbc"
@@ -33,16 +32,16 @@ def path(name: str, directory: Path | None = None) -> Path:
     return (directory or DIRECTORY) / name
 
 
-def load_toml(name: str, directory: Path | None = None) -> dict[str, Any]:
+def load_toml(name: str, directory: Path | None = None) -> dict[str, object]:
     """A protocol TOML file (PROFILE or PARAMETERS), parsed."""
     import tomllib
 
     return tomllib.loads(path(name, directory).read_text(encoding="utf-8"))
 
 
-def load_profile(directory: Path | None = None) -> dict[str, Any]:
+def load_profile(directory: Path | None = None) -> dict[str, object]:
     return load_toml(PROFILE, directory)
 
 
-def load_parameter_table(directory: Path | None = None) -> dict[str, Any]:
+def load_parameter_table(directory: Path | None = None) -> dict[str, object]:
     return load_toml(PARAMETERS, directory)

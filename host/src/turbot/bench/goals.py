@@ -1,4 +1,4 @@
-"""Goals of the benchmark figures, as the issues state them."""
+"""Goals of the benchmark figures."""
 
 from __future__ import annotations
 
@@ -34,7 +34,8 @@ GOALS: dict[str, Goal] = {
     "m4.tick_us_at_170mhz_estimate": _le(100.0),
     "m4.ram_bytes": _le(32 * 1024),
     "bus.load_percent_predicted": _le(50.0),
-    # Issue 9: after calibration, mean bending error over pi/6..pi/2 x all delta.
+    "cli.startup_s_median": _le(0.3),
+    # After calibration, mean bending error over pi/6..pi/2 x all delta.
     "calib.bending_error_deg_mean_after_seg1": _le(0.5),
     "calib.bending_error_deg_mean_after_seg2": _le(0.5),
     "calib.bending_error_deg_mean_after_seg3": _le(0.5),

@@ -5,53 +5,72 @@ its parser and a ``run(args) -> int`` handler. User errors (a missing bus, a
 silent unit, a refused command, an unreadable file, a bad value) print one
 line on stderr and exit with a code from :mod:`turbot.exitcodes`; only a
 bug shows a traceback.
+
+Start-up stays short: COMMANDS names every subcommand with its module and
+its one-line help, `turbot --help` and `--version` import no command module,
+and a command imports only its own (which keeps numpy, cantools, python-can
+and the supervisor inside the functions that need them).
 """
 
 from __future__ import annotations
 
 import argparse
-import logging
+import importlib
 import sys
 from collections.abc import Sequence
 
 from turbot import __version__
-from turbot.cli import (
-    bench_cmd,
-    budget_cmd,
-    calibrate_cmd,
-    config_cmd,
-    demo_cmd,
-    home_cmd,
-    jog_cmd,
-    move_cmd,
-    node_cmd,
-    plot_cmd,
-    record_cmd,
-    sim_cmd,
-    status_cmd,
-    track_cmd,
-)
 from turbot.exitcodes import ExitCode, UserError
 
-COMMANDS = (
-    demo_cmd,
-    sim_cmd,
-    status_cmd,
-    home_cmd,
-    jog_cmd,
-    move_cmd,
-    track_cmd,
-    node_cmd,
-    config_cmd,
-    calibrate_cmd,
-    record_cmd,
-    plot_cmd,
-    budget_cmd,
-    bench_cmd,
+# (name, module under turbot.cli, one-line help), in the order --help lists
+# them. The help is the one the module's register() gives its parser
+# (tests/cli checks they agree).
+COMMANDS: tuple[tuple[str, str, str], ...] = (
+    ("demo", "demo_cmd", "simulated unit: start, home, move, report, plot, stop"),
+    ("sim", "sim_cmd", "start the simulated unit and print how to reach it"),
+    ("status", "status_cmd", "live status of the unit"),
+    ("home", "home_cmd", "home all joints (or the named ones) on their potentiometers"),
+    ("jog", "jog_cmd", "move one joint, one segment, or the insertion stage"),
+    ("move", "move_cmd", "stream a configuration-space trajectory (CSV/JSON)"),
+    ("track", "track_cmd", "telemanipulation: master -> resolved rates -> the unit"),
+    ("estop", "node_cmd", "emergency stop: motors off at once"),
+    ("enable", "node_cmd", "enable and hold the session; Ctrl-C (or --for) disables again"),
+    ("disable", "node_cmd", "stop motion and hold (ENABLED -> READY)"),
+    ("clear-faults", "node_cmd", "clear latched faults (FAULT -> READY or PREOP)"),
+    ("release-estop", "node_cmd", "release the e-stop (ESTOP -> FAULT, then clear-faults)"),
+    ("config", "config_cmd", "read and write the unit's parameters"),
+    ("calibrate", "calibrate_cmd", "calibrate the actuation compensation (kappa, backlash)"),
+    ("record", "record_cmd", "record the bus to a python-can log file"),
+    ("replay", "record_cmd", "replay a log file onto a bus with its timing"),
+    ("export", "record_cmd", "decode a log file's signals (DBC) to CSV"),
+    ("plot", "plot_cmd", "PNG plots from a recording"),
+    ("bus-budget", "budget_cmd", "print the CAN bus load of the default message rates"),
+    ("bench", "bench_cmd", "run benchmarks (all when none is named)"),
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def command_module(name: str):
+    """The module of subcommand ``name`` (imported now)."""
+    for command, module, _ in COMMANDS:
+        if command == name:
+            return importlib.import_module(f"turbot.cli.{module}")
+    raise KeyError(f"no subcommand {name!r}")
+
+
+def _chosen(argv: Sequence[str]) -> str | None:
+    """The subcommand named on the command line (the first word that is not
+    an option: the top level has no option that takes a value)."""
+    for word in argv:
+        if word == "--":
+            return None
+        if not word.startswith("-"):
+            return word
+    return None
+
+
+def build_parser(command: str | None = None, full: bool = False) -> argparse.ArgumentParser:
+    """The parser, with the full parser of ``command`` (every command's when
+    ``full``); the others are listed by name and help only."""
     parser = argparse.ArgumentParser(
         prog="turbot",
         description="Host tools for the TURBot 10-DoF actuation unit.",
@@ -59,17 +78,30 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"turbot {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in COMMANDS:
-        module.register(sub)
+    modules = {module for name, module, _ in COMMANDS if full or name == command}
+    registered: set[str] = set()
+    for name, module, help_text in COMMANDS:
+        if module in modules:
+            if module not in registered:
+                # register() adds every subcommand of the module, in its order.
+                importlib.import_module(f"turbot.cli.{module}").register(sub)
+                registered.add(module)
+        else:
+            sub.add_parser(name, help=help_text)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(_chosen(argv))
+    args = parser.parse_args(argv)
+    if "handler" not in args:  # a name the table lists but whose module did not load
+        parser.error(f"{args.command}: not available")
     # python-can's socketcand client warns whenever a TCP read splits a message;
     # that is transport noise, not news for the person at the CLI.
+    import logging
+
     logging.getLogger("can.interfaces.socketcand").setLevel(logging.ERROR)
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
         return int(args.handler(args))
     except UserError as exc:

@@ -14,7 +14,15 @@ import math
 from turbot.bench.goals import GOALS, verdict
 from turbot.exitcodes import ExitCode, UserError
 
-BENCHMARKS = ("core", "transport", "kinematics", "embedded", "calibration", "reliability")
+BENCHMARKS = (
+    "core",
+    "transport",
+    "kinematics",
+    "embedded",
+    "calibration",
+    "reliability",
+    "startup",
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

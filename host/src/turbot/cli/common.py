@@ -7,11 +7,14 @@ import contextlib
 import math
 import sys
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 from turbot.bus import add_bus_arguments, open_bus_from_args
 from turbot.exitcodes import ExitCode, UserError
 from turbot.realtime import DEFAULT_PRIORITY, request_fifo
-from turbot.supervisor import Supervisor
+
+if TYPE_CHECKING:
+    from turbot.supervisor import Supervisor
 
 
 def add_unit_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,6 +47,8 @@ def connected(
     first checks that the unit was built from this host's profile and
     parameter table (Supervisor.check_identity; ProfileMismatch, exit code 8).
     """
+    from turbot.supervisor import Supervisor  # numpy, cantools: only once a unit is wanted
+
     if not 1 <= args.node_id <= 63:
         raise UserError(f"--node-id {args.node_id} outside 1..63", ExitCode.USAGE)
     realtime(getattr(args, "rt_priority", None), apply=not passive)

@@ -37,9 +37,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_estop(args: argparse.Namespace) -> int:
     # No heartbeat wait first: an e-stop goes out even to a unit we have not heard.
     from turbot.bus import open_bus_from_args
-    from turbot.supervisor import Supervisor
 
     bus = open_bus_from_args(args)
+    from turbot.supervisor import Supervisor  # after the bus: a missing bus answers at once
+
     try:
         sup = Supervisor(bus, node_id=args.node_id, heartbeat_hz=0)
         sup.estop(broadcast=args.all)
