@@ -8,15 +8,23 @@
 #                   harness, the core on an emulated Cortex-M4F, libFuzzer
 #                   smoke runs and cppcheck)
 #
-# Set-up is idempotent: packages are installed only when missing.
+# Set-up is idempotent: system packages (apt) are installed only when missing;
+# Python packages go into the project environment .venv (made with the first
+# python3 on PATH, or $PYTHON), never into the system interpreter.
 set -euo pipefail
 cd "$(dirname "$0")"
-ROOT=$(pwd)
+ROOT=$(pwd -P)
 
 APT_PACKAGES=(cmake ninja-build g++ libeigen3-dev clang-format can-utils iproute2 valgrind
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
-  clang libclang-rt-14-dev cppcheck)
+  clang libclang-rt-14-dev cppcheck python3 python3-venv)
 JOBS=${JOBS:-2}
+# The project's Python environment. Debian's interpreter is externally managed
+# (PEP 668): nothing is ever installed into it, only into this venv, made from
+# $PYTHON (default: the first python3 on PATH).
+VENV="$ROOT/.venv"
+BASE_PYTHON=${PYTHON:-python3}
+PY="$VENV/bin/python"
 
 log() { printf '\n== %s\n' "$*"; }
 
@@ -41,29 +49,56 @@ setup_system() {
   fi
 }
 
+# Everything the checks and tests import, from the venv.
+PY_CHECK="import turbot, turbot_protocol, sim_can, can, cantools, cffi, numpy, scipy, pytest, \
+hypothesis, matplotlib, atheris, pytest_rerunfailures; \
+print(turbot.__file__, turbot_protocol.__file__, sim_can.__file__)"
+
 setup_python() {
-  # Reinstall when `turbot` resolves to another checkout (an editable install
-  # elsewhere would silently test the wrong tree).
-  local here
-  here=$(python3 -c "import turbot, can, cantools, cffi, numpy, pytest, matplotlib, atheris, pytest_rerunfailures; \
-print(turbot.__file__)" 2>/dev/null || true)
-  if [[ "$here" != "$ROOT/host/src/turbot/"* ]] || ! command -v ruff >/dev/null; then
-    log "installing the host package and its Python dependencies"
-    python3 -m pip install -q --disable-pip-version-check -e "host[dev,plot]"
+  local base
+  base=$(command -v "$BASE_PYTHON" || true)
+  if [ -z "$base" ]; then echo "dev.sh: no $BASE_PYTHON on PATH" >&2; exit 1; fi
+  if ! "$base" -c 'import sys; sys.exit(sys.version_info < (3, 11))'; then
+    echo "dev.sh: $base is $("$base" --version 2>&1); the project needs Python 3.11 or later" >&2
+    exit 1
   fi
+  if [ ! -x "$PY" ] || ! "$PY" -c pass 2>/dev/null; then
+    log "creating the project environment $VENV from $base"
+    rm -rf "$VENV"
+    "$base" -m venv "$VENV"
+  fi
+  # Reinstall when a package resolves to another checkout (an editable install
+  # elsewhere would silently test the wrong tree) or a dependency is missing.
+  local here want
+  here=$("$PY" -c "$PY_CHECK" 2>/dev/null || true)
+  want="$ROOT/host/src/turbot/__init__.py $ROOT/protocol/__init__.py $ROOT/sim_can/__init__.py"
+  if [ "$here" != "$want" ] || [ ! -x "$VENV/bin/ruff" ]; then
+    log "installing protocol, host[dev,plot] and sim_can (editable) into $VENV"
+    "$PY" -m pip install -q --disable-pip-version-check \
+      -e "$ROOT/protocol" -e "$ROOT/sim_can" -e "$ROOT/host[dev,plot]"
+    here=$("$PY" -c "$PY_CHECK")
+    if [ "$here" != "$want" ]; then
+      echo "dev.sh: $VENV still imports another tree: $here" >&2; exit 1
+    fi
+  fi
+  # Every tool below (ruff, pytest, turbot, and the python3 that scripts and
+  # CMake's generators run) comes from the venv.
+  export VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH"
+  log "Python: $PY ($("$PY" --version 2>&1), made from $("$PY" -c \
+'import sys; print(sys._base_executable)'))"
 }
 
 build() {  # build DIR [extra cmake args]
   local dir=$1; shift
   log "building firmware in $dir"
-  cmake -S . -B "$dir" -G Ninja "$@" >/dev/null
+  cmake -S . -B "$dir" -G Ninja -DPython3_EXECUTABLE="$PY" "$@" >/dev/null
   cmake --build "$dir" -j "$JOBS"
 }
 
 lint() {
   log "lint: ruff check, ruff format --check, clang-format"
-  ruff check .
-  ruff format --check .
+  "$VENV/bin/ruff" check .
+  "$VENV/bin/ruff" format --check .
   mapfile -t cxx < <(git ls-files 'firmware/*.cpp' 'firmware/*.h' 'firmware/*.c')
   if [ ${#cxx[@]} -gt 0 ]; then clang-format --dry-run -Werror "${cxx[@]}"; fi
 }
@@ -82,7 +117,7 @@ run_tests() {
   (cd build-asan && ctest --output-on-failure -j "$JOBS")
   log "pytest"
   TURBOT_SIL_LIB="$ROOT/build/firmware/libturbot_sil.so" TURBOT_BUILD_DIR="$ROOT/build" \
-    TURBOT_FW="$ROOT/build/firmware/turbot-fw" python3 -m pytest -q
+    TURBOT_FW="$ROOT/build/firmware/turbot-fw" "$PY" -m pytest -q
 }
 
 run_demo() {
@@ -90,9 +125,9 @@ run_demo() {
   setup_python
   build build
   log "bus budget of the default rates (from protocol/turbot.dbc)"
-  python3 -m turbot.cli bus-budget
+  "$PY" -m turbot.cli bus-budget
   log "the simulated unit homed and moved by the host, over the sim bus"
-  TURBOT_BUILD_DIR="$ROOT/build" python3 -m turbot.cli demo --out out/demo
+  TURBOT_BUILD_DIR="$ROOT/build" "$PY" -m turbot.cli demo --out out/demo
 }
 
 case "${1:-}" in
