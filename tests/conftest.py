@@ -1,10 +1,56 @@
-"""Repository-wide pytest set-up: the repo root is importable (sim_can/)."""
+"""Repository-wide pytest set-up.
+
+- The repo root is importable, so a checkout without `pip install -e sim_can`
+  still finds sim_can/ (dev.sh installs it).
+- A test that cannot run because this checkout's firmware is not built (the
+  SIL library, turbot-fw) fails instead of skipping: the suite is run after
+  the build (dev.sh, CI), and a skip would hide a broken set-up behind a
+  green run. The message says what to build.
+"""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
+
+NOT_BUILT = ("SIL library not built", "turbot-fw not built")
+
+
+def _not_built(report: pytest.CollectReport | pytest.TestReport) -> str | None:
+    if report.skipped and isinstance(report.longrepr, tuple):
+        reason = str(report.longrepr[2]).removeprefix("Skipped: ")
+        if reason.startswith(NOT_BUILT):
+            return reason
+    return None
+
+
+def _fail(report: pytest.CollectReport | pytest.TestReport, reason: str) -> None:
+    report.outcome = "failed"
+    report.longrepr = (
+        f"{reason}\nbuild the firmware first (cmake -S . -B build -G Ninja && "
+        "cmake --build build, or ./dev.sh test): a test that cannot run fails, never skips"
+    )
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector: pytest.Collector):
+    outcome = yield
+    report = outcome.get_result()
+    reason = _not_built(report)
+    if reason:
+        _fail(report, reason)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    outcome = yield
+    report = outcome.get_result()
+    reason = _not_built(report)
+    if reason:
+        _fail(report, reason)
