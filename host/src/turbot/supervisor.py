@@ -30,7 +30,8 @@ from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import JOINT_COUNT, identity, version_text
 from turbot.protocol import Codec, ProtocolError, function_of, node_of
 
-HEARTBEAT_FUNCTION = 16  # UNIT_HEARTBEAT, from the DBC's identifier layout
+# UNIT_HEARTBEAT's function code (identifier >> 6), read from the DBC by name.
+HEARTBEAT_FUNCTION = function_of(Codec().message("UNIT_HEARTBEAT").frame_id)
 # A standard data frame without stuffing: SOF, id, RTR, IDE, r0, DLC (19), CRC
 # and delimiter (16), ACK (2), EOF (7), intermission (3), plus 8 per data byte.
 MIN_FRAME_BITS = 47

@@ -58,7 +58,8 @@ def home(
     sup.command("HOMING_COMMAND", signals, what="homing")
     start = time.monotonic()
     last_draw = 0.0
-    done_phases = (5, 6)  # DONE, FAILED (HOMING_STATUS.phase)
+    phases = sup.codec.choices("HOMING_STATUS", "phase")
+    done_phases = tuple(v for v, name in phases.items() if name in ("DONE", "FAILED"))
     sup.wait_for(lambda: sup.status.state == NodeState.HOMING, 1.0)  # next heartbeat
     while True:
         # The heartbeat (state, homed mask) is authoritative: a slow host may miss
