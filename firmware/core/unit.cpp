@@ -492,8 +492,8 @@ void Unit::clear_faults() {
 
 void Unit::estop_now() {
   // Drives off before anything else this tick, then make sure no stale
-  // motion can be sent or applied later (DESIGN 8: the SocketCAN TX queue
-  // hazard).
+  // motion can be sent or applied later (the SocketCAN TX queue hazard:
+  // frames queued before the stop would otherwise go out after it).
   hal_.motors->enable(false);
   for (int j = 0; j < kJoints; ++j) hal_.motors->set_duty(j, 0.0f);
   powered_ = false;

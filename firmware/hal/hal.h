@@ -45,7 +45,7 @@ class Can {
   // Take one pending bus event; kNone when there is none.
   virtual CanEvent poll_event() { return CanEvent::kNone; }
   // Discard frames queued for transmission but not yet on the bus (the
-  // e-stop hazard of DESIGN.md 8: stale motion must never go out later).
+  // e-stop hazard: stale motion must never go out later).
   virtual void flush_tx() {}
 };
 

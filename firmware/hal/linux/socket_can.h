@@ -12,7 +12,7 @@
 // queue (txqueuelen) and cannot be recalled, so flush_tx() only drops the
 // short user-space queue. While bus-off or down, send() refuses frames rather
 // than letting them pile up in the kernel and go out at recovery (the stale
-// motion hazard of DESIGN.md 8).
+// motion hazard: a setpoint queued before a stop must never go out after it).
 #pragma once
 
 #include <cstddef>

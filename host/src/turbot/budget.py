@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from turbot.protocol import Codec
 
 BITRATE_BPS = 1_000_000
-LOAD_LIMIT_PCT = 50.0  # DESIGN.md 4: default rates at or under 50 %
+LOAD_LIMIT_PCT = 50.0  # the default rates keep the bus at or under 50 % (headroom for retries)
 
 
 def worst_case_frame_bits(dlc: int) -> int:

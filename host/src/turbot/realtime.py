@@ -1,7 +1,7 @@
 """Real-time scheduling for the host's commanding processes.
 
 A commanding host streams setpoints that feed the unit's 50 ms watchdog; on
-a loaded machine (builds, other sessions) a SCHED_OTHER process can wait tens
+a loaded machine (builds, other processes) a SCHED_OTHER process can wait tens
 of milliseconds for a CPU, which the unit rightly treats as a silent host.
 Like turbot-fw (SCHED_FIFO 50), the host asks for SCHED_FIFO, at a lower
 priority so the unit's loop always comes first. Asked for in the main thread

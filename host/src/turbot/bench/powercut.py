@@ -1,6 +1,6 @@
 """`turbot bench` powercut figures: SIGKILL of the real turbot-fw during real SAVEs.
 
-One trial (issue 7, "Parameter store under power cuts"):
+One trial (the parameter store under power cuts):
 
 1. start turbot-fw on the sim bus with the trial chain's parameter file;
    it reports the set it loaded on stderr (``parameters: slot B, sequence 7``)

@@ -1,5 +1,5 @@
-"""`turbot bench reliability`: fault-injection figures, plus engineer G's
-fuzzing and power-cut figures, in one report.
+"""`turbot bench reliability`: fault-injection figures, plus the fuzzing and
+power-cut figures, in one report.
 
 Measured by the same code as tests/faults (turbot.faultlab):
 

@@ -16,7 +16,7 @@ One :meth:`ResolvedRateController.step` does:
 Sheath guard (``ControlParams.sheath_guard``, on by default).  The seed lets a segment
 that has just entered the sheath converge to straight exponentially (k_d law), so for a
 while a bent segment is inside the sheath.  The firmware refuses any bend of a segment
-inside the sheath (DESIGN.md section 5), so the host must never send one: when a step
+inside the sheath (its sheath interlock), so the host must never send one: when a step
 would carry a segment's base disk into the sheath while that segment is bent by more than
 ``straight_tol_rad``, q_ins is held on the boundary (where the segment is still free by
 the convention of :mod:`turbot.control.sheath`) and the segment is straightened with the
