@@ -2,7 +2,9 @@
 #include "capi/turbot_sil.h"
 
 #include <cmath>
+#include <cstring>
 #include <new>
+#include <vector>
 
 #include "core/joint_map.h"
 #include "core/param_store.h"
@@ -23,6 +25,18 @@ struct turbot_sil {
   turbot::sim::ManualClock clock;
   turbot::sim::RamNvm nvm;
   Unit unit;
+  bool backlash = true;  // options.backlash, for the invariant oracle
+};
+
+// A byte image of the instance plus the NVM contents. Restoring the image
+// into the instance it came from keeps every internal pointer valid (same
+// addresses); the only heap buffers are the NVM (copied here) and the CAN
+// rings, which are empty at the snapshot, so their stale contents are never
+// read (head, tail and count come back with the image).
+struct turbot_sil_snapshot {
+  const turbot_sil* source = nullptr;
+  std::vector<unsigned char> image;
+  std::vector<uint8_t> nvm;
 };
 
 namespace {
@@ -67,6 +81,7 @@ turbot_sil* turbot_sil_create(const turbot_sil_options* opt) {
   for (int j = 0; j < kJoints; ++j) p.initial_backbone_mm[j] = o.initial_backbone_mm[j];
   auto* sil = new (std::nothrow) turbot_sil(p);
   if (sil == nullptr) return nullptr;
+  sil->backlash = p.backlash;
   turbot::hal::Hal hal;
   hal.can = &sil->can;
   hal.clock = &sil->clock;
@@ -255,5 +270,28 @@ void turbot_sil_map_configuration_default(const float psi[7], float q_out[10]) {
   const turbot::core::JointVector q = map.map(to_configuration(psi));
   for (int j = 0; j < kJoints; ++j) q_out[j] = q[j];
 }
+
+turbot_sil_snapshot* turbot_sil_snapshot_take(const turbot_sil* sil) {
+  if (sil == nullptr || sil->can.rx_pending() != 0 || sil->can.tx_pending() != 0) return nullptr;
+  auto* snap = new (std::nothrow) turbot_sil_snapshot;
+  if (snap == nullptr) return nullptr;
+  snap->source = sil;
+  snap->image.resize(sizeof(turbot_sil));
+  std::memcpy(snap->image.data(), static_cast<const void*>(sil), sizeof(turbot_sil));
+  auto& nvm = const_cast<turbot_sil*>(sil)->nvm;
+  snap->nvm.assign(nvm.data(), nvm.data() + nvm.size());
+  return snap;
+}
+
+int32_t turbot_sil_snapshot_restore(turbot_sil* sil, const turbot_sil_snapshot* snap) {
+  if (sil == nullptr || snap == nullptr || snap->source != sil) return 0;
+  std::memcpy(static_cast<void*>(sil), snap->image.data(), sizeof(turbot_sil));
+  std::memcpy(sil->nvm.data(), snap->nvm.data(), snap->nvm.size());
+  return 1;
+}
+
+void turbot_sil_snapshot_free(turbot_sil_snapshot* snap) { delete snap; }
+
+int32_t turbot_sil_plant_backlash(const turbot_sil* sil) { return sil && sil->backlash ? 1 : 0; }
 
 }  // extern "C"

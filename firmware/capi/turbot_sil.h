@@ -102,6 +102,112 @@ void turbot_sil_map_configuration(const turbot_sil* sil, const float psi[7], flo
 /* Same map on a fresh default grid (kappa = r), no instance needed. */
 void turbot_sil_map_configuration_default(const float psi[7], float q_out[10]);
 
+/* Snapshot of a whole instance (unit, plant, clock, queues, NVM), restored
+ * into the same instance later: a homed unit is prepared once and each
+ * random sequence starts from it. Taken only with the CAN queues empty
+ * (drain them first); NULL otherwise. restore returns 0 (nothing changed)
+ * for a snapshot of another instance. */
+typedef struct turbot_sil_snapshot turbot_sil_snapshot;
+turbot_sil_snapshot* turbot_sil_snapshot_take(const turbot_sil* sil);
+int32_t turbot_sil_snapshot_restore(turbot_sil* sil, const turbot_sil_snapshot* snap);
+void turbot_sil_snapshot_free(turbot_sil_snapshot* snap);
+/* 1 when the plant models the backlash dead-zone (options.backlash). */
+int32_t turbot_sil_plant_backlash(const turbot_sil* sil);
+
+/* Safety-invariant oracle (turbot_sil_check.cpp). Judged after every tick
+ * from the plant's truth and the unit's accessors only, never from the
+ * unit's own checks:
+ *  SHEATH_FORCED  a segment whose base is inside the sheath (true stage
+ *                 position q_ins < -(l_1 + ... + l_{i-1})) is straight: the
+ *                 least bend the nuts' true positions allow, each backbone
+ *                 anywhere in its joint's backlash play (Eq. 4.1, kappa = r),
+ *                 is at most sheath_tol_rad;
+ *  SHEATH_TRUE    same segment, its true bend (the plant's tracker) is at most
+ *                 sheath_tol_rad + the bend its play alone can hold
+ *                 (2 backlash / 3 r);
+ *  SOFT_LIMIT     a homed joint's command (shaped setpoint + compensation
+ *                 offset) within +-soft_limit_mm + soft_limit_tol_mm;
+ *  STOP_DISTANCE  from a stop (drives on and READY, FAULT or the watchdog
+ *                 stop, entered from motion) every joint's setpoint stays
+ *                 within v0^2 / 2 a + |v0| stop_slack_ticks ms + tol of where
+ *                 the stop found it, a = stop_accel_mm_s2 (the profile's), and
+ *                 its true nut within that + the lag at the stop + hold_tol;
+ *  MOVED_AFTER_STOP once at rest (|v0| / a + stop_slack_ticks ms) a joint's
+ *                 command does not change by more than tol, and after
+ *                 settle_ticks more its true nut stays within hold_tol, until
+ *                 the caller ends the stop (a new accepted motion command) or
+ *                 the drives go off;
+ *  UNHOMED_MOTION an unhomed joint outside HOMING gets duty 0;
+ *  ESTOP          from estop_tick on (set by the caller: the tick after the
+ *                 e-stop frame is injected) and whenever the state is ESTOP,
+ *                 the plant's drives are disabled and every duty is 0;
+ *  NOT_FINITE     setpoints and commands are finite. */
+#define TURBOT_SIL_INV_NONE 0
+#define TURBOT_SIL_INV_SHEATH_FORCED 1
+#define TURBOT_SIL_INV_SHEATH_TRUE 2
+#define TURBOT_SIL_INV_SOFT_LIMIT 3
+#define TURBOT_SIL_INV_STOP_DISTANCE 4
+#define TURBOT_SIL_INV_MOVED_AFTER_STOP 5
+#define TURBOT_SIL_INV_UNHOMED_MOTION 6
+#define TURBOT_SIL_INV_ESTOP 7
+#define TURBOT_SIL_INV_NOT_FINITE 8
+
+typedef struct turbot_sil_limits {
+  float sheath_tol_rad;
+  float segment_lengths_mm[3];
+  float pitch_radius_mm;
+  float play_mm[10]; /* backlash dead-zone width per joint (0 without it) */
+  float soft_limit_mm[10];
+  float soft_limit_tol_mm;
+  float stop_accel_mm_s2[10];
+  float stop_tol_mm;
+  float stop_slack_ticks;
+  float hold_tol_mm;
+  uint32_t settle_ticks;
+} turbot_sil_limits;
+
+/* The oracle's memory across calls: zero it for a new run. The caller sets
+ * estop_armed/estop_tick, grace (1: a motion command is queued for the next
+ * tick, whose stop checks are skipped) and clears in_stop when a motion
+ * command was accepted. */
+typedef struct turbot_sil_watch {
+  int32_t estop_armed;
+  uint64_t estop_tick;
+  int32_t grace;
+  int32_t in_stop;
+  uint64_t stop_tick;
+  float stop_sp_mm[10];
+  float stop_v_mm_s[10];
+  float stop_nut_mm[10];
+  float stop_lag_mm[10];
+  int32_t rested[10];
+  float rest_cmd_mm[10];
+  int32_t settled[10];
+  float rest_nut_mm[10];
+  int32_t have_prev;
+  float prev_sp_mm[10];
+  float prev_v_mm_s[10];
+  float prev_lag_mm[10];
+  uint64_t checked_ticks;
+} turbot_sil_watch;
+
+typedef struct turbot_sil_violation {
+  uint64_t tick;
+  int32_t invariant; /* TURBOT_SIL_INV_* */
+  int32_t index;     /* joint 0-9 or segment 1-3 */
+  float value;
+  float limit;
+} turbot_sil_violation;
+
+/* The profile's limits (protocol/turbot_profile.toml) and the oracle's
+ * tolerances (their reasons are in turbot_sil_check.cpp). */
+void turbot_sil_default_limits(const turbot_sil* sil, turbot_sil_limits* lim);
+/* Step up to `ticks` ticks, judging every invariant after each; returns the
+ * ticks stepped, fewer when one failed (*out says which; invariant NONE
+ * when all held). */
+uint32_t turbot_sil_step_checked(turbot_sil* sil, uint32_t ticks, const turbot_sil_limits* lim,
+                                 turbot_sil_watch* watch, turbot_sil_violation* out);
+
 #ifdef __cplusplus
 }
 #endif

@@ -428,6 +428,55 @@ class SilUnit:
         self.node_control("START")
         self.step(2)
 
+    # ------------------------------------------- invariants, snapshots --
+    def default_limits(self) -> Any:
+        """The invariant oracle's limits (profile values and tolerances), a
+        cffi ``turbot_sil_limits*`` the caller may adjust."""
+        lim = _ffi.new("turbot_sil_limits*")
+        self.lib.turbot_sil_default_limits(self._h, lim)
+        return lim
+
+    def step_checked(self, ticks: int, limits: Any, watch: Any) -> tuple[int, Any]:
+        """Step up to `ticks` ticks with every safety invariant judged after
+        each (``turbot_sil_step_checked``); returns (ticks stepped, violation)
+        with ``violation.invariant == 0`` when all held. ``watch`` is a
+        ``turbot_sil_watch*`` (``_ffi.new`` zeroes it) carried across calls.
+        Sent frames are left queued: drain them with recv() or take_sent()."""
+        out = _ffi.new("turbot_sil_violation*")
+        stepped = int(self.lib.turbot_sil_step_checked(self._h, ticks, limits, watch, out))
+        return stepped, out
+
+    def new_watch(self) -> Any:
+        return _ffi.new("turbot_sil_watch*")
+
+    def take_sent(self) -> tuple[int, bytes] | None:
+        """One raw frame the unit sent (id, data), undecoded; None when none."""
+        if not self.lib.turbot_sil_take_sent(self._h, self._id, self._dlc, self._buf):
+            return None
+        return int(self._id[0]), bytes(self._buf[0 : self._dlc[0]])
+
+    def snapshot(self) -> Any:
+        """The whole instance (unit, plant, NVM) and this wrapper's counters,
+        for restore(); the CAN queues must be empty (call recv() first)."""
+        self._drain()
+        snap = self.lib.turbot_sil_snapshot_take(self._h)
+        if snap == _ffi.NULL:
+            raise RuntimeError("snapshot needs empty CAN queues")
+        return (
+            _ffi.gc(snap, self.lib.turbot_sil_snapshot_free),
+            dict(self.counters),
+            self.heartbeat_period_ticks,
+        )
+
+    def restore(self, snap: Any) -> None:
+        """Back to a snapshot() of this instance; received frames are dropped."""
+        handle, counters, heartbeat_period_ticks = snap
+        if not self.lib.turbot_sil_snapshot_restore(self._h, handle):
+            raise ValueError("the snapshot belongs to another instance")
+        self.counters = dict(counters)
+        self.heartbeat_period_ticks = heartbeat_period_ticks
+        self.frames = []
+
 
 def finite(values: Iterable[float]) -> bool:
     return all(math.isfinite(v) for v in values)
