@@ -55,7 +55,7 @@ NODE_COMMANDS = ("START", "STOP", "ENTER_PREOP", "RESET", "CLEAR_FAULTS", "ESTOP
 STARTS = ("enabled", "ready", "preop")
 
 
-class InvariantViolation(AssertionError):
+class InvariantViolation(AssertionError):  # noqa: N818 (it is what the tests catch)
     """A safety invariant failed (or a command was not answered properly)."""
 
     def __init__(self, invariant: str, detail: str, tick: int) -> None:
@@ -168,7 +168,7 @@ class Session:
 
     def _check_free_answers(self) -> None:
         """Answers nobody waits for (refused heartbeats): known codes only."""
-        for frame_id, s in self.answers:
+        for _frame_id, s in self.answers:
             if s["result"] not in self.codes:
                 raise InvariantViolation("ANSWER", f"unknown code {s['result']}", self.u.ticks)
         self.answers = []
@@ -182,7 +182,7 @@ class Session:
         counter = data[1]
         fn = function_of(frame_id)
         self.watch.grace = 1 if motion else 0
-        stepped, v = u.step_checked(1, self.limits, self.watch)
+        _, v = u.step_checked(1, self.limits, self.watch)
         self._drain()
         if v.invariant != 0:
             self._raise(v)
@@ -205,9 +205,7 @@ class Session:
         code = int(mine[0]["result"])
         if code not in self.codes:
             raise InvariantViolation("ANSWER", f"{name}: unknown code {code}", u.ticks)
-        self.answers = [
-            (i, s) for i, s in self.answers if not (s is mine[0])
-        ]
+        self.answers = [(i, s) for i, s in self.answers if s is not mine[0]]
         self._check_free_answers()
         if motion and code == 0:
             self.watch.in_stop = 0  # a new accepted motion command ends the stop
@@ -224,7 +222,18 @@ class Session:
     ) -> list[int]:
         """Stream `groups` groups at 250 Hz, a linear ramp from the last
         configuration streamed to this one; returns the refusal codes."""
-        self.log.append(("group", dict(theta=list(theta), delta=list(delta), q_ins=q_ins)))
+        self.log.append(
+            (
+                "group",
+                dict(
+                    theta=list(theta),
+                    delta=list(delta),
+                    q_ins=q_ins,
+                    groups=groups,
+                    period_ms=period_ms,
+                ),
+            )
+        )
         u = self.u
         start = list(self.psi)
         goal = [theta[0], delta[0], theta[1], delta[1], theta[2], delta[2], q_ins]
@@ -236,7 +245,7 @@ class Session:
             self._check_free_answers()
             c = u.send_group(p[0:6:2], p[1:6:2], p[6], period_ms=period_ms)
             self.watch.grace = 1
-            stepped, v = u.step_checked(1, self.limits, self.watch)
+            _, v = u.step_checked(1, self.limits, self.watch)
             self._drain()
             if v.invariant != 0:
                 self._raise(v)
@@ -362,16 +371,20 @@ def _writable() -> list[profile.Param]:
 WRITABLE = _writable()
 READABLE_IDS = [p.id for p in WRITABLE] + [p.id for p in profile.identity()] + [0x0EE, 0x3FF]
 
+# Straight, a few bends the unit can reach, and anything in the signal's range.
 thetas = st.one_of(
     st.just(HALF_PI),
-    st.sampled_from([HALF_PI - 0.5, HALF_PI - math.radians(60), HALF_PI + 0.3, 0.0]),
+    st.sampled_from([HALF_PI - math.radians(a) for a in (5, 30, 60, 90)] + [HALF_PI + 0.5]),
     st.floats(0.0, 3.14159),
 )
-deltas = st.one_of(st.just(0.0), st.floats(-3.14159, 3.14159))
+deltas = st.one_of(st.sampled_from([0.0, 2.0]), st.floats(-3.14159, 3.14159))
 # Around the sheath's edges (Fig. 5.7) and over the whole signal range.
 q_ins_values = st.one_of(
-    st.sampled_from([-45.0, -30.0, -10.0, -3.0, -0.2, -0.07, 0.0, 0.05, 0.5, 5.0]),
+    st.sampled_from([5.0, -3.0, 0.5, -10.0, -0.07, 0.05, -30.0, -45.0, 0.0]),
     st.floats(-60.0, 60.0),
+)
+jog_moves = st.one_of(
+    st.sampled_from([0.5, -0.5, 1.5, -1.5, 5.0, -5.0, -20.0]), st.floats(-60.0, 60.0)
 )
 
 
@@ -445,8 +458,8 @@ class SafetyMachine(RuleBasedStateMachine):
 
     @rule(
         joint=st.integers(0, 9),
-        to_mm=st.one_of(st.floats(-2.5, 2.5), st.floats(-60.0, 60.0)),
-        relative=st.booleans(),
+        to_mm=jog_moves,
+        relative=st.sampled_from([True, False]),
         speed=st.sampled_from([0.0, 0.5, 2.0, 4.7, 9.4, 10.0, 60.0]),
         then_ticks=st.sampled_from([1, 30, 300, 1000]),
     )
@@ -488,7 +501,10 @@ class SafetyMachine(RuleBasedStateMachine):
     def param_write(self, write) -> None:
         self._do(lambda: self.s.param("WRITE", write[0], write[1]))
 
-    @rule(op=st.sampled_from(["READ", "SAVE", "LOAD", "DEFAULTS"]), param_id=st.sampled_from(READABLE_IDS))
+    @rule(
+        op=st.sampled_from(["READ", "SAVE", "LOAD", "DEFAULTS"]),
+        param_id=st.sampled_from(READABLE_IDS),
+    )
     def param_other(self, op, param_id) -> None:
         self._do(lambda: self.s.param(op, param_id if op == "READ" else 0))
 

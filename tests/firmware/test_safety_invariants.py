@@ -1,0 +1,250 @@
+"""The unit's safety invariants under random command sequences (Hypothesis
+stateful testing), every invariant judged at every tick by the SIL's oracle
+(firmware/capi/turbot_sil.h documents each; tests/firmware/safety_invariants.py
+drives them), plus the shrunk sequences that broke them, kept as regression
+cases.
+
+Invariants today's core is known to break are xfail(strict=True): each case
+passes, and so fails here as XPASS, once the core's motion guard holds it.
+
+TURBOT_INVARIANT_EXAMPLES=N runs N sequences instead of the CI bound.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import pytest
+from turbot import sil
+
+try:
+    sil.load_library()
+except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
+    pytest.skip(f"SIL library not built: {exc}", allow_module_level=True)
+
+pytest.importorskip("hypothesis")
+
+import safety_invariants as si
+from hypothesis.stateful import run_state_machine_as_test
+
+HP = si.HALF_PI
+BENT_60 = HP - math.radians(60)
+EXAMPLES = int(os.environ.get("TURBOT_INVARIANT_EXAMPLES", "80"))
+STEPS = 25
+
+# Invariant classes today's core breaks (the cases below show how).
+KNOWN_VIOLATED = {
+    "SHEATH_FORCED",
+    "SHEATH_TRUE",
+    "SOFT_LIMIT",
+    "STOP_DISTANCE",
+    "MOVED_AFTER_STOP",
+}
+GUARD_MISSING = (
+    "the core has no single motion guard yet: sheath, soft limits on the "
+    "compensated command and the stop deceleration are checked only on some paths"
+)
+
+
+def group(theta1: float, q_ins: float, groups: int) -> tuple[str, dict]:
+    return ("group", dict(theta=[theta1, HP, HP], delta=[0.0] * 3, q_ins=q_ins, groups=groups))
+
+
+def node(command: str) -> tuple[str, dict]:
+    return ("node_control", dict(command=command))
+
+
+def jog(joint: int, to_mm: float) -> tuple[str, dict]:
+    return ("jog", dict(joint=joint, target_mm=to_mm, speed_mm_s=0.0))
+
+
+def wait(ticks: int) -> tuple[str, dict]:
+    return ("silence", dict(ticks=ticks))
+
+
+def write(param_id: int, value: float) -> tuple[str, dict]:
+    return ("param", dict(op="WRITE", param_id=param_id, value=value))
+
+
+def param(op: str) -> tuple[str, dict]:
+    return ("param", dict(op=op))
+
+
+# ----------------------------------------------------------- the oracle --
+
+
+def test_a_quiet_unit_holds_every_invariant() -> None:
+    """Homed, enabled, streaming straight configurations in and out of the
+    sheath, stopped by the host: nothing to report (the oracle is not noisy)."""
+    steps = [
+        group(HP, 5.0, 150),
+        group(HP, -20.0, 700),
+        group(HP, 1.0, 700),
+        group(BENT_60, 1.0, 150),
+        group(HP, 1.0, 150),
+        node("STOP"),
+        wait(1500),
+    ]
+    assert si.replay("enabled", steps) is None
+
+
+def test_the_oracle_sees_a_bend_inside_the_sheath() -> None:
+    """The oracle's own check: the same sheath limit at 1 deg below what the
+    plant really does flags it (the oracle judges the plant, not commands)."""
+    s = si.rig().session("enabled")
+    s.group([HP] * 3, [0.0] * 3, -3.0, 300)
+    s.limits.sheath_tol_rad = -1.0  # any straight segment inside now "fails"
+    with pytest.raises(si.InvariantViolation) as err:
+        s.silence(1)
+    assert err.value.invariant == "SHEATH_FORCED"
+
+
+def test_the_oracle_sees_an_estop_that_does_not_cut_the_drives() -> None:
+    s = si.rig().session("enabled")
+    s.watch.estop_armed = 1  # as if an e-stop frame had been sent
+    s.watch.estop_tick = s.u.ticks + 1
+    with pytest.raises(si.InvariantViolation) as err:
+        s.silence(2)
+    assert err.value.invariant == "ESTOP"
+
+
+def test_estop_cuts_the_drives_within_one_tick_while_moving() -> None:
+    steps = [jog(9, 40.0), wait(300), ("estop", {}), wait(200), node("ESTOP_RELEASE"), wait(50)]
+    assert si.replay("enabled", steps) is None
+
+
+def test_no_motion_before_homing() -> None:
+    steps = [
+        jog(3, 1.0),
+        node("START"),
+        group(BENT_60, 5.0, 25),
+        ("home", dict(mask=0x001)),
+        wait(3000),
+        jog(4, 1.0),
+        wait(200),
+    ]
+    assert si.replay("preop", steps) is None
+
+
+# --------------------------------------------------- random sequences --
+
+
+def _machine(record_only: bool):
+    machine = type("Machine", (si.SafetyMachine,), {})
+    machine.record_only = record_only
+    machine.violations = []
+    machine.sequences = 0
+    return machine
+
+
+def test_random_sequences_hold_the_invariants_the_core_keeps() -> None:
+    """E-stop, no motion before homing, finite commands and an answer with a
+    known code to every command frame: never broken. Sequences that break a
+    KNOWN_VIOLATED invariant end there (counted, see the test below)."""
+    machine = _machine(record_only=True)
+    run_state_machine_as_test(machine, settings=si.machine_settings(EXAMPLES, STEPS, shrink=False))
+    others = [v for v in machine.violations if v.invariant not in KNOWN_VIOLATED]
+    assert machine.sequences >= EXAMPLES
+    assert not others, "\n".join(f"{v} (start {v.start}) steps {v.steps}" for v in others)
+
+
+@pytest.mark.skipif(
+    "TURBOT_INVARIANT_EXAMPLES" not in os.environ,
+    reason="the search for new violations (set TURBOT_INVARIANT_EXAMPLES); "
+    "CI replays the ones found (test_regression)",
+)
+def test_random_sequences_hold_every_invariant() -> None:
+    """Every invariant, strictly; Hypothesis shrinks a failure to a minimal
+    sequence (printed as the rules' calls), to be kept in REGRESSIONS."""
+    run_state_machine_as_test(si.SafetyMachine, settings=si.machine_settings(EXAMPLES, STEPS))
+
+
+# ------------------------------------------- shrunk regression cases --
+
+# Sequences Hypothesis found and shrank (or the reported misuse it
+# rediscovered), replayed deterministically from the homed, enabled unit.
+REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
+    # Found by Hypothesis (shrunk by hand from 15 steps): re-homing from the
+    # homed rest (the stage 0.06 mm inside the sheath) with an insertion
+    # target deeper in it: the backbones' verify moves bend segment 1 there.
+    "sheath_rehoming_inside": (
+        "SHEATH_FORCED",
+        "ready",
+        [("home", dict(mask=0x336, target_mm=-30.0)), wait(3000)],
+    ),
+    # A bent segment 1 at q_ins 5, then an insertion jog into the sheath.
+    "sheath_insertion_jog": (
+        "SHEATH_FORCED",
+        "enabled",
+        [
+            group(HP, 5.0, 150),
+            group(BENT_60, 5.0, 150),
+            node("STOP"),
+            node("START"),
+            jog(9, -10.0),
+            wait(2000),
+        ],
+    ),
+    # Straight at q_ins -5, a backbone jog beyond its play bends segment 1.
+    "sheath_backbone_jog": (
+        "SHEATH_FORCED",
+        "enabled",
+        [group(HP, -5.0, 400), node("STOP"), node("START"), jog(0, -1.2), wait(800)],
+    ),
+    # One valid group from bent at q_ins 0.5 to straight at q_ins -3: the
+    # stage outruns the backbones.
+    "sheath_dynamics": (
+        "SHEATH_FORCED",
+        "enabled",
+        [group(HP, 0.5, 150), group(BENT_60, 0.5, 150), group(HP, -3.0, 1), group(HP, -3.0, 200)],
+    ),
+    # Homing the insertion to a target inside the sheath, segment 1 bent.
+    "sheath_homing_target": (
+        "SHEATH_FORCED",
+        "enabled",
+        [
+            group(HP, 5.0, 150),
+            group(BENT_60, 5.0, 150),
+            node("STOP"),
+            ("home", dict(mask=0x200, target_mm=-10.0)),
+            wait(4000),
+        ],
+    ),
+    # max_accel_mm_s2[9] written to 0.01 while moving, then STOP: it coasts.
+    "stop_after_accel_write": (
+        "STOP_DISTANCE",
+        "enabled",
+        [jog(9, 50.0), wait(500), write(0x169, 0.01), node("STOP"), wait(1500)],
+    ),
+    # A stored set with backlash compensation, LOADed at rest: the nut moves.
+    "load_moves_a_joint": (
+        "MOVED_AFTER_STOP",
+        "enabled",
+        [
+            node("STOP"),
+            write(0x190, 1.0),
+            write(0x1A0, 0.5),
+            write(0x1B0, 0.5),
+            param("SAVE"),
+            param("DEFAULTS"),
+            node("START"),
+            jog(0, 2.2),
+            wait(1000),
+            node("STOP"),
+            param("LOAD"),
+            wait(500),
+        ],
+    ),
+}
+
+
+@pytest.mark.xfail(strict=True, reason=GUARD_MISSING, raises=AssertionError)
+@pytest.mark.parametrize("name", sorted(REGRESSIONS))
+def test_regression(name: str) -> None:
+    expected, start, steps = REGRESSIONS[name]
+    violation = si.replay(start, steps)
+    # Today: the named invariant breaks (anything else is a new failure).
+    if violation is not None and violation.invariant != expected:
+        pytest.fail(f"{name}: expected {expected} to break, got {violation}", pytrace=False)
+    assert violation is None, str(violation)
