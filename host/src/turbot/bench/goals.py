@@ -17,6 +17,10 @@ def _le(x: float) -> Goal:
     return Goal(f"<= {x:g}", lambda v: operator.le(v, x))
 
 
+def _ge(x: float) -> Goal:
+    return Goal(f">= {x:g}", lambda v: operator.ge(v, x))
+
+
 def _eq(x: float) -> Goal:
     return Goal(f"== {x:g}", lambda v: v == x)
 
@@ -38,6 +42,10 @@ GOALS: dict[str, Goal] = {
     "calib.bending_error_deg_mean_after_seg1": _le(0.5),
     "calib.bending_error_deg_mean_after_seg2": _le(0.5),
     "calib.bending_error_deg_mean_after_seg3": _le(0.5),
+    # Random command sequences on the lockstep core, every safety invariant
+    # judged every tick (tests/firmware/safety_invariants.py).
+    "safety.invariant_sequences": _ge(1000),
+    "safety.invariant_violations": _eq(0),
 }
 
 

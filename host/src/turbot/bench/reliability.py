@@ -26,19 +26,37 @@ Measured by the same code as tests/faults (turbot.faultlab):
   host sees its uptime go back.
 - faults.inconclusive_runs: process runs spoiled by a stall on this loaded
   machine and repeated (each case: 3 attempts, then NaN).
+
+And the safety invariants, by the same state machine as
+tests/firmware/test_safety_invariants.py (tests/firmware/safety_invariants.py,
+loaded from the repository): random sequences of every host command on the
+lockstep core, every invariant judged every tick by the SIL's oracle
+(firmware/capi/turbot_sil.h):
+
+- safety.invariant_sequences: sequences run (1000, or
+  TURBOT_INVARIANT_EXAMPLES; 200 with --quick), 25 commands each;
+- safety.invariant_violations: sequences that broke an invariant (each ends
+  at its first); the classes are printed;
+- safety.invariant_run_s: wall time of the run.
 """
 
 from __future__ import annotations
 
 import contextlib
 import importlib
+import importlib.util
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from turbot import faultlab as fl
+from turbot._paths import repo_root
+
+INVARIANT_SEQUENCES = 1000
+INVARIANT_STEPS = 25
 
 
 def _say(key: str, value: float, note: str = "") -> None:
@@ -136,6 +154,47 @@ def _sil_figures(out: Path, figures: dict[str, float]) -> None:
     wrong = sum(1 for c in cases if c.answered != c.expected or c.setpoint_change_mm != 0.0)
     figures["faults.bad_frames_applied"] = float(wrong)
     _say("faults.bad_frames_applied", float(wrong), f"({len(cases)} kinds of bad frame)")
+
+
+def _invariant_machine():
+    """tests/firmware/safety_invariants.py: the test suite's state machine."""
+    path = repo_root() / "tests" / "firmware" / "safety_invariants.py"
+    spec = importlib.util.spec_from_file_location("safety_invariants", path)
+    if spec is None or spec.loader is None:
+        raise FileNotFoundError(path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("safety_invariants", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _safety_figures(figures: dict[str, float], quick: bool) -> None:
+    default = 200 if quick else INVARIANT_SEQUENCES
+    n = int(os.environ.get("TURBOT_INVARIANT_EXAMPLES", default))
+    try:
+        si = _invariant_machine()
+    except (ImportError, FileNotFoundError) as exc:
+        print(f"  (safety invariants skipped: {exc})", flush=True)
+        return
+    print(f"  safety invariants: {n} random sequences of {INVARIANT_STEPS} commands", flush=True)
+
+    def progress(done: int, bad: int) -> None:
+        print(f"    {done:>5} sequences, {bad} with a violation", flush=True)
+
+    report = si.run_sequences(n, INVARIANT_STEPS, progress=progress)
+    figures["safety.invariant_sequences"] = float(report.sequences)
+    figures["safety.invariant_violations"] = float(len(report.violations))
+    figures["safety.invariant_run_s"] = report.seconds
+    _say("safety.invariant_sequences", float(report.sequences))
+    classes = ", ".join(f"{k} {v}" for k, v in sorted(report.classes().items())) or "none"
+    _say("safety.invariant_violations", float(len(report.violations)), f"({classes})")
+    _say("safety.invariant_run_s", report.seconds)
+    seen: set[str] = set()
+    for v in report.violations:
+        if v.invariant in seen:
+            continue
+        seen.add(v.invariant)
+        print(f"    first {v.invariant}: {v} (start {v.start}, {len(v.steps)} steps)", flush=True)
 
 
 def _process_figures(out: Path, figures: dict[str, float]) -> None:
@@ -243,6 +302,7 @@ def run(out_dir: str = "out/bench", quick: bool = False) -> dict[str, float]:
     out.mkdir(parents=True, exist_ok=True)
     figures: dict[str, float] = {}
     _sil_figures(out, figures)
+    _safety_figures(figures, quick)
     _process_figures(out, figures)
     for name in ("fuzzing", "powercut"):
         _merge(name, out_dir, quick, figures)
