@@ -254,10 +254,18 @@ extern "C" {
 void turbot_sil_default_limits(const turbot_sil* sil, turbot_sil_limits* lim) {
   if (lim == nullptr) return;
   *lim = turbot_sil_limits{};
-  // 1 deg: the sheath rule's tolerance, applied to what the nuts force
-  // through the play (the unit's own "bent" is 1e-4 rad on the command; the
-  // rest of the degree covers the encoder-to-nut homing uncertainty, 0.1 mm
-  // pot/encoder trip x 2/(3 r) would be 2.2 deg, so 1 deg is strict).
+  // 1 deg, on the bend the nuts force through the play (SHEATH_FORCED). Not
+  // on the tracker's bend itself: with the profile's backlash (0.56 / 0.66 /
+  // 0.80 mm) a segment the unit holds exactly straight shows 2-4 deg on the
+  // tracker right after homing and about 9.5 deg after one 60 deg bend and
+  // back (measured in this SIL; the profile says ~9 deg per reversal), each
+  // backbone resting anywhere in its play, which a real sheath's wall takes up
+  // at no force. The forced bend is 0 whenever some place of the backbones in
+  // their play is straight; 1 deg of it is 0.045 mm of nut travel beyond the
+  // play (3 r / 2 x 1 deg), the size of the pots' honest disagreement with the
+  // encoders after homing (profile: ~45 um), and far below any deliberate
+  // bend. SHEATH_TRUE holds the tracker's bend to 1 deg + 2 b / (3 r), the most
+  // the play alone can hold (12.4 / 14.6 / 17.7 deg).
   lim->sheath_tol_rad = static_cast<float>(kHalfPi / 90.0);
   for (int s = 0; s < 3; ++s) lim->segment_lengths_mm[s] = prof::kGeometrySegmentLengthsMm[s];
   lim->pitch_radius_mm = prof::kGeometryPitchRadiusMm;

@@ -410,6 +410,7 @@ class SafetyMachine(RuleBasedStateMachine):
 
     sequences = 0  # sequences started (the bench reads it)
     record_only = False  # the bench: count violations instead of failing
+    tolerated: frozenset[str] = frozenset()  # classes that end a sequence quietly
     violations: list[InvariantViolation] = []  # noqa: RUF012 (shared by design)
 
     def __init__(self) -> None:
@@ -424,7 +425,7 @@ class SafetyMachine(RuleBasedStateMachine):
         try:
             fn()
         except InvariantViolation as exc:
-            if not type(self).record_only:
+            if not type(self).record_only and exc.invariant not in type(self).tolerated:
                 raise
             exc.steps = list(self.s.log) if self.s is not None else []
             exc.start = self.start_state

@@ -71,6 +71,41 @@ def param(op: str) -> tuple[str, dict]:
     return ("param", dict(op=op))
 
 
+# ------------------------------------------------------------ snapshots --
+
+
+def test_a_restored_snapshot_replays_exactly() -> None:
+    """Every sequence starts from the rig's snapshot: the same commands from
+    it give bit-identical plant and unit states (the NVM included: SAVE in
+    the first run must not leak into the second)."""
+
+    def run() -> tuple:
+        s = si.rig().session("enabled")
+        s.param("WRITE", 0x169, 20.0)
+        s.param("SAVE")
+        s.jog(9, 3.0, 0.0)
+        s.silence(400)
+        u = s.u
+        return (
+            u.ticks,
+            tuple(u.motor_side_mm(j) for j in range(10)),
+            tuple(u.true_configuration()),
+            u.state,
+        )
+
+    first = run()
+    s = si.rig().session("ready")
+    assert s.param("LOAD") == s.u.code("PARAM_STORE_FAILED")  # nothing stored at the snapshot
+    assert run() == first
+
+
+def test_a_snapshot_restores_only_into_its_own_instance() -> None:
+    other = sil.SilUnit(seed=2)
+    with pytest.raises(ValueError, match="another instance"):
+        other.restore(si.rig().snapshots["ready"])
+    assert other.state == "PREOP"
+
+
 # ----------------------------------------------------------- the oracle --
 
 
@@ -156,8 +191,14 @@ def test_random_sequences_hold_the_invariants_the_core_keeps() -> None:
 )
 def test_random_sequences_hold_every_invariant() -> None:
     """Every invariant, strictly; Hypothesis shrinks a failure to a minimal
-    sequence (printed as the rules' calls), to be kept in REGRESSIONS."""
-    run_state_machine_as_test(si.SafetyMachine, settings=si.machine_settings(EXAMPLES, STEPS))
+    sequence (printed as the rules' calls), to be kept in REGRESSIONS.
+    TURBOT_INVARIANT_TOLERATE=A,B lets classes already recorded end a
+    sequence quietly, so the search goes on to the next one."""
+    machine = _machine(record_only=False)
+    machine.tolerated = frozenset(
+        c for c in os.environ.get("TURBOT_INVARIANT_TOLERATE", "").split(",") if c
+    )
+    run_state_machine_as_test(machine, settings=si.machine_settings(EXAMPLES, STEPS))
 
 
 # ------------------------------------------- shrunk regression cases --
