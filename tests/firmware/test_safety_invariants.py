@@ -42,8 +42,9 @@ KNOWN_VIOLATED = {
     "MOVED_AFTER_STOP",
 }
 GUARD_MISSING = (
-    "the core has no single motion guard yet: sheath, soft limits on the "
-    "compensated command and the stop deceleration are checked only on some paths"
+    "the core has no single motion guard yet: the sheath, soft limits on the "
+    "compensated command and the stop deceleration are checked only on some paths, "
+    "and safety parameters are accepted while the drives are on"
 )
 
 
@@ -257,6 +258,20 @@ REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
         "STOP_DISTANCE",
         "enabled",
         [jog(9, 50.0), wait(500), write(0x169, 0.01), node("STOP"), wait(1500)],
+    ),
+    # Found by Hypothesis, shrunk by it to these calls: a derivative gain
+    # written while the drives hold (READY), then a re-homing: at rest after
+    # it, joint 3's nut creeps on by more than 5 um.
+    "gain_write_while_holding": (
+        "MOVED_AFTER_STOP",
+        "ready",
+        [
+            ("host_heartbeat", dict(on=False)),
+            wait(1),
+            write(0x123, 68.0),
+            ("home", dict(mask=0x3FF)),
+            wait(3000),
+        ],
     ),
     # A stored set with backlash compensation, LOADed at rest: the nut moves.
     "load_moves_a_joint": (
