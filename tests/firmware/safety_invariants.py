@@ -534,7 +534,8 @@ def machine_settings(examples: int, steps: int, *, shrink: bool = True) -> setti
 class RunReport:
     sequences: int
     violations: list[InvariantViolation]
-    seconds: float
+    seconds: float  # wall clock
+    cpu_seconds: float  # this process's CPU time (what a loaded machine does not inflate)
 
     def classes(self) -> dict[str, int]:
         out: dict[str, int] = {}
@@ -565,6 +566,11 @@ def run_sequences(
 
         machine.start = start
     rig()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     run_state_machine_as_test(machine, settings=machine_settings(examples, steps, shrink=False))
-    return RunReport(machine.sequences, list(machine.violations), time.perf_counter() - t0)
+    return RunReport(
+        machine.sequences,
+        list(machine.violations),
+        time.perf_counter() - t0,
+        time.process_time() - c0,
+    )

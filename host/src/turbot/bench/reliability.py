@@ -37,7 +37,9 @@ lockstep core, every invariant judged every tick by the SIL's oracle
   TURBOT_INVARIANT_EXAMPLES; 200 with --quick), 25 commands each;
 - safety.invariant_violations: sequences that broke an invariant (each ends
   at its first); the classes are printed;
-- safety.invariant_run_s: wall time of the run.
+- safety.invariant_run_s, safety.invariant_cpu_s: wall and CPU time of the
+  run (on a shared machine the wall time grows with the load; the CPU time
+  is the cost).
 """
 
 from __future__ import annotations
@@ -185,10 +187,11 @@ def _safety_figures(figures: dict[str, float], quick: bool) -> None:
     figures["safety.invariant_sequences"] = float(report.sequences)
     figures["safety.invariant_violations"] = float(len(report.violations))
     figures["safety.invariant_run_s"] = report.seconds
+    figures["safety.invariant_cpu_s"] = report.cpu_seconds
     _say("safety.invariant_sequences", float(report.sequences))
     classes = ", ".join(f"{k} {v}" for k, v in sorted(report.classes().items())) or "none"
     _say("safety.invariant_violations", float(len(report.violations)), f"({classes})")
-    _say("safety.invariant_run_s", report.seconds)
+    _say("safety.invariant_run_s", report.seconds, f"(CPU {report.cpu_seconds:.1f} s)")
     seen: set[str] = set()
     for v in report.violations:
         if v.invariant in seen:
