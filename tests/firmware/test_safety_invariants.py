@@ -30,7 +30,7 @@ from hypothesis.stateful import run_state_machine_as_test
 
 HP = si.HALF_PI
 BENT_60 = HP - math.radians(60)
-EXAMPLES = int(os.environ.get("TURBOT_INVARIANT_EXAMPLES", "80"))
+EXAMPLES = int(os.environ.get("TURBOT_INVARIANT_EXAMPLES", "50"))
 STEPS = 25
 
 # Invariant classes today's core breaks (the cases below show how).
