@@ -198,6 +198,8 @@ def _safety_figures(figures: dict[str, float], quick: bool) -> None:
             continue
         seen.add(v.invariant)
         print(f"    first {v.invariant}: {v} (start {v.start}, {len(v.steps)} steps)", flush=True)
+        for name, kwargs in v.steps:
+            print(f"      {name}({kwargs})", flush=True)
 
 
 def _process_figures(out: Path, figures: dict[str, float]) -> None:
