@@ -5,6 +5,7 @@
 #include "core/codes.h"
 #include "core/node.h"
 #include "core/units.h"
+#include "turbot_can.h"
 #include "turbot_profile.h"
 
 namespace turbot::core {
@@ -36,6 +37,7 @@ bool Unit::init(const hal::Hal& hal, uint8_t node_id) {
   homing_ = Homing();
   pot_monitor_ = PotEncoderMonitor();
   faults_.clear();
+  guard_ = MotionGuard{};
   rx_ = RxStats{};
   counter_node_ = counter_jog_ = counter_homing_ = counter_param_ = counter_heartbeat_ =
       counter_group_ = e2e::CounterState{};
@@ -96,9 +98,54 @@ float Unit::soft_limit_mm(int joint) {
 }
 
 float Unit::target_limit_mm(int joint, int direction) const {
-  const BacklashParams& p = joints_[joint].backlash_params;
+  return target_limit_mm(joint, direction, joints_[joint].backlash_params);
+}
+
+float Unit::target_limit_mm(int joint, int direction, const BacklashParams& p) {
   if (p.mode == BacklashMode::kOff) return soft_limit_mm(joint);
   return soft_limit_mm(joint) - (direction > 0 ? p.lambda_pos_mm : p.lambda_neg_mm);
+}
+
+float Unit::source_target_mm(int joint) const {
+  const JointLoop& jl = joints_[joint];
+  switch (jl.source) {
+    case SetpointSource::kJog:
+      return jl.jog_target_mm;
+    case SetpointSource::kStream:
+      return interp_.end_mm()[joint];
+    case SetpointSource::kHold:
+      break;
+  }
+  return jl.hold_mm;
+}
+
+float Unit::stop_point_mm(int joint) const {
+  const SetpointShaper& sh = joints_[joint].shaper;
+  return MotionGuard::stopping_point_mm(joint, sh.position_mm(), sh.velocity_mm_s(), kTickS);
+}
+
+void Unit::guard_snapshot(GuardSnapshot& g) const {
+  for (int j = 0; j < kJoints; ++j) {
+    g.position_mm[j] = joints_[j].shaper.position_mm();
+    g.stop_mm[j] = stop_point_mm(j);
+    g.target_mm[j] = source_target_mm(j);
+  }
+}
+
+void Unit::report_guard_event(int joint, int segment) {
+  uint32_t id = TURBOT_CAN_NODE_CONTROL_FRAME_ID;
+  uint8_t counter = counter_node_.last;
+  if (state_ == NodeState::kHoming) {
+    id = TURBOT_CAN_HOMING_COMMAND_FRAME_ID;
+    counter = counter_homing_.last;
+  } else if (joints_[joint].source == SetpointSource::kStream) {
+    id = TURBOT_CAN_CONFIG_SETPOINT_INS_FRAME_ID;
+    counter = counter_group_.last;
+  } else if (joints_[joint].source == SetpointSource::kJog) {
+    id = TURBOT_CAN_JOINT_SETPOINT_FRAME_ID;
+    counter = counter_jog_.last;
+  }
+  reply(id, counter, code::kSheathInterlock, static_cast<uint8_t>(segment));
 }
 
 float Unit::seconds_since(uint64_t since_us) const {
@@ -165,7 +212,7 @@ void Unit::run_homing() {
       jl.jog_speed_mm_s = out.move_speed_mm_s[j];
     } else if (jl.source == SetpointSource::kJog) {
       // Homing no longer wants the joint moving: stop under control.
-      jl.hold_mm = jl.shaper.stopping_point_mm(jl.limits.max_accel_mm_s2, kTickS);
+      jl.hold_mm = stop_point_mm(j);
       jl.source = SetpointSource::kHold;
     }
   }
@@ -252,6 +299,16 @@ void Unit::run_pot_monitor() {
 void Unit::run_joints() {
   const bool supervise_travel = state_ == NodeState::kReady || state_ == NodeState::kEnabled;
   const uint16_t homed = homing_.homed_mask();
+  // The motion guard's per-tick rules (motion_guard.h): where every joint is,
+  // will stop and is going, before this tick's shaping.
+  GuardSnapshot before;
+  int wall_segment = 0;
+  float stage_wall_mm = -1e30f;
+  if (powered_) {
+    guard_snapshot(before);
+    stage_wall_mm = MotionGuard::stage_wall_mm(before, homed, &wall_segment);
+  }
+  bool stage_wall_bound = false;
   for (int j = 0; j < kJoints; ++j) {
     JointLoop& jl = joints_[j];
     if (!powered_) {
@@ -263,6 +320,7 @@ void Unit::run_joints() {
       jl.backlash_slew.reset();
       jl.out = PidOutput{};
       jl.speed_limited = false;
+      jl.nut_limited = false;
       hal_.motors->set_duty(j, 0.0f);
       continue;
     }
@@ -273,8 +331,15 @@ void Unit::run_joints() {
       lim.min_mm = -target_limit_mm(j, -1);
       lim.max_mm = target_limit_mm(j, +1);
     }
+    // Sheath rule: the stage does not pass the boundary of a bent segment.
+    const bool sheath_wall = j == MotionGuard::kStage && wall_segment != 0 &&
+                             ((homed >> j) & 1u) != 0u && stage_wall_mm > lim.min_mm;
+    if (sheath_wall) lim.min_mm = stage_wall_mm;
     switch (jl.source) {
       case SetpointSource::kHold:
+        // Every stop (STOP, watchdog, HOST_LOST, fault holds, homing's stop)
+        // ends in a hold: it brakes at the profile's stop deceleration.
+        lim.max_accel_mm_s2 = MotionGuard::stop_decel_mm_s2(j);
         break;
       case SetpointSource::kJog:
         target = jl.jog_target_mm;
@@ -288,6 +353,10 @@ void Unit::run_joints() {
         break;
     }
     jl.shaper.update(target, target_velocity, lim, kTickS);
+    if (sheath_wall && jl.shaper.wall_limited() && jl.shaper.velocity_mm_s() <= 0.0f &&
+        jl.shaper.position_mm() - lim.min_mm < lim.max_mm - jl.shaper.position_mm()) {
+      stage_wall_bound = true;
+    }
     // Only a stream can ask for more than the limit; a jog's cruise at its
     // own requested speed is not a clamp.
     jl.speed_limited = jl.source == SetpointSource::kStream && jl.shaper.speed_limited();
@@ -306,6 +375,17 @@ void Unit::run_joints() {
     const float backlash = jl.backlash_slew.update(model_offset_mm, s_dot, jl.limits.max_speed_mm_s,
                                                    jl.limits.max_accel_mm_s2, kTickS);
     jl.command_mm = s + backlash;
+    // Nut rule: the command (shaped + applied offset) of a homed joint never
+    // leaves its soft limit, whatever the offset's slew is doing.
+    jl.nut_limited = false;
+    if (((homed >> j) & 1u) != 0u) {
+      const float limit = soft_limit_mm(j);
+      if (jl.command_mm > limit || jl.command_mm < -limit) {
+        jl.command_mm = jl.command_mm > limit ? limit : -limit;
+        jl.nut_limited = true;
+        ++guard_.stats.nut_clamps;
+      }
+    }
     // The nut's commanded velocity includes the offset's slew.
     jl.out = jl.pid.update(jl.gains, jl.command_mm, s_dot + jl.backlash_slew.rate_mm_s(),
                            jl.measured_mm, kTickS);
@@ -329,6 +409,30 @@ void Unit::run_joints() {
     if (c != 0) raise_fault(c, static_cast<uint8_t>(j), value);
   }
   interp_.advance(kTickS);
+
+  if (powered_) {
+    // Backstops of the sheath rule (the acceptance checks keep both idle):
+    // the stage held at a bent segment's boundary, and a sheathed segment's
+    // bend growing. Each is reported once per event; a growing bend stops
+    // the motion.
+    if (stage_wall_bound) {
+      ++guard_.stats.stage_wall_ticks;
+      if (!guard_.stage_wall_active) report_guard_event(MotionGuard::kStage, wall_segment);
+    }
+    guard_.stage_wall_active = stage_wall_bound;
+    float after[kJoints];
+    for (int j = 0; j < kJoints; ++j) after[j] = joints_[j].shaper.position_mm();
+    const int grown = MotionGuard::check_tick(before.position_mm, after,
+                                              stop_point_mm(MotionGuard::kStage), homed);
+    if (grown != 0) {
+      ++guard_.stats.bend_trips;
+      if (!guard_.bend_trip_active) {
+        report_guard_event(3 * (grown - 1), grown);
+        stop_all();
+      }
+    }
+    guard_.bend_trip_active = grown != 0;
+  }
 
   if (watchdog_stopping_ && state_ == NodeState::kEnabled) {
     bool all_stopped = true;
@@ -390,8 +494,11 @@ void Unit::hold_here() {
 }
 
 void Unit::stop_all() {
-  for (JointLoop& jl : joints_) {
-    jl.hold_mm = jl.shaper.stopping_point_mm(jl.limits.max_accel_mm_s2, kTickS);
+  // At the profile's stop deceleration (run_joints brakes every hold at it),
+  // whatever the max_accel parameters say.
+  for (int j = 0; j < kJoints; ++j) {
+    JointLoop& jl = joints_[j];
+    jl.hold_mm = stop_point_mm(j);
     jl.source = SetpointSource::kHold;
   }
 }

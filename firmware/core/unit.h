@@ -25,6 +25,7 @@
 #include "core/homing.h"
 #include "core/interpolator.h"
 #include "core/joint_map.h"
+#include "core/motion_guard.h"
 #include "core/param_store.h"
 #include "core/pid.h"
 #include "core/pot_monitor.h"
@@ -139,6 +140,14 @@ class Unit {
   // backlash compensation adds on that side (lambda+ forward, lambda- back),
   // so the nut stays inside its soft limit and off the hard stop.
   float target_limit_mm(int joint, int direction) const;
+  // The same for given compensation parameters (a LOAD/DEFAULTS candidate).
+  static float target_limit_mm(int joint, int direction, const BacklashParams& p);
+  // The motion guard's view: shaped positions, stopping points at the stop
+  // deceleration and source targets of the ten joints now.
+  void guard_snapshot(GuardSnapshot& g) const;
+  const MotionGuard& guard() const { return guard_; }
+  // The nut command was held at the soft limit this tick (the guard's nut rule).
+  bool nut_limited(int joint) const { return joints_[joint].nut_limited; }
   const FaultLatch& faults() const { return faults_; }
   const RxStats& rx_stats() const { return rx_; }
   // Which slot (or defaults) init()/RESET/LOAD loaded, and its sequence.
@@ -181,6 +190,7 @@ class Unit {
     uint16_t pot_raw = 0;
     PidOutput out;
     bool speed_limited = false;
+    bool nut_limited = false;
   };
   struct SegmentSlot {
     bool valid = false;
@@ -211,6 +221,21 @@ class Unit {
   void run_deferred();
   void apply_offset(int joint, float offset_mm);
   void hand_takeup_to_compensation(int joint);
+  // Where joint j's source drives it (hold point, jog target, stream group).
+  float source_target_mm(int joint) const;
+  // Stopping point of joint j at its stop deceleration.
+  float stop_point_mm(int joint) const;
+  // The guard's per-tick report of a backstop that bound (COMMAND_RESULT
+  // SHEATH_INTERLOCK, detail = segment, command = the joint's source).
+  void report_guard_event(int joint, int segment);
+  // Every homed joint's position, stopping point and target inside the
+  // target range the candidate parameter set gives it.
+  bool fits_target_ranges(const float* candidate) const;
+  // A whole parameter set replacing the one in force (LOAD, DEFAULTS): OK, or
+  // WRONG_STATE (drives on and a safety parameter differs, or a backlash
+  // parameter differs while a joint moves), or SOFT_LIMIT (a homed joint
+  // outside the target range the set gives it).
+  uint8_t check_param_set(const float* candidate) const;
   float seconds_since(uint64_t since_us) const;
   // unit_params.cpp
   void apply_all_params();
@@ -276,6 +301,7 @@ class Unit {
   PotEncoderMonitor pot_monitor_;
   uint64_t homing_epoch_us_ = 0;
   FaultLatch faults_;
+  MotionGuard guard_;
 
   e2e::CounterState counter_node_;
   e2e::CounterState counter_jog_;

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "core/codes.h"
+#include "core/motion_guard.h"
 #include "core/params_access.h"
 #include "core/unit.h"
 
@@ -59,10 +60,57 @@ void Unit::after_param_write(int index) {
   }
 }
 
+namespace {
+
+BacklashParams backlash_of(const float* p, int j) {
+  BacklashParams b;
+  b.mode = static_cast<BacklashMode>(static_cast<int>(p[params::kBacklashMode + j]));
+  b.lambda_pos_mm = p[params::kBacklashLambdaPosMm + j];
+  b.lambda_neg_mm = p[params::kBacklashLambdaNegMm + j];
+  return b;
+}
+
+}  // namespace
+
+bool Unit::fits_target_ranges(const float* candidate) const {
+  const uint16_t homed = homing_.homed_mask();
+  for (int j = 0; j < kJoints; ++j) {
+    if (((homed >> j) & 1u) == 0u) continue;
+    const BacklashParams b = backlash_of(candidate, j);
+    const float hi = target_limit_mm(j, +1, b);
+    const float lo = -target_limit_mm(j, -1, b);
+    const float at[3] = {joints_[j].shaper.position_mm(), stop_point_mm(j), source_target_mm(j)};
+    for (float x : at) {
+      if (!(x <= hi && x >= lo)) return false;
+    }
+  }
+  return true;
+}
+
+uint8_t Unit::check_param_set(const float* candidate) const {
+  if (powered_) {
+    if (MotionGuard::differs(params_, candidate, &MotionGuard::is_safety_param)) {
+      return code::kWrongState;
+    }
+    if (MotionGuard::differs(params_, candidate, &MotionGuard::is_backlash_param)) {
+      // A new offset moves the nut: only from rest, and checked below.
+      for (int j = 0; j < kJoints; ++j) {
+        if (!joints_[j].shaper.target_reached()) return code::kWrongState;
+      }
+    }
+  }
+  return fits_target_ranges(candidate) ? code::kOk : code::kSoftLimit;
+}
+
 uint8_t Unit::write_param(int index, float value) {
   if (index < 0 || index >= params::kCount) return code::kParamUnknown;
   const uint8_t c = check_param(index, value);
   if (c != code::kOk) return c;
+  // What a stop and the trips rely on does not change under powered drives
+  // (READY, HOMING, ENABLED, a FAULT hold): write it in PREOP.
+  if (powered_ && MotionGuard::is_safety_param(index) && params_[index] != value) {
+    return code::kWrongState;
+  }
   // The kappa grid shapes the joint map: never change it under a motion.
   if (is_kappa(index) && (state_ == NodeState::kEnabled || state_ == NodeState::kHoming)) {
     return code::kWrongState;
@@ -74,10 +122,7 @@ uint8_t Unit::write_param(int index, float value) {
   // then move a joint that sits beyond it. A parameter write never moves a
   // joint: refuse it and change nothing.
   if (narrows_target_range(index)) {
-    const int j = (index - params::kPidKp) % kJoints;
-    const float at_mm = joints_[j].shaper.position_mm();
-    const bool homed = ((homing_.homed_mask() >> j) & 1u) != 0u;
-    if (homed && !(at_mm <= target_limit_mm(j, +1) && at_mm >= -target_limit_mm(j, -1))) {
+    if (!fits_target_ranges(params_)) {
       params_[index] = before;
       after_param_write(index);
       return code::kSoftLimit;

@@ -6,6 +6,7 @@
 
 #include "core/can_codec.h"
 #include "core/codes.h"
+#include "core/motion_guard.h"
 #include "core/node.h"
 #include "core/params_access.h"
 #include "core/unit.h"
@@ -295,6 +296,21 @@ void Unit::on_joint_setpoint(const hal::CanFrame& f) {
     refuse(f, code::kSpeedLimit, joint);
     return;
   }
+  // Motion guard, sheath rule: the jog may not leave a segment bent inside
+  // the sheath (a backbone jog bends its segment, and segment 2's joints
+  // segment 3's; an insertion jog moves the boundary).
+  GuardSnapshot now;
+  guard_snapshot(now);
+  float after[kJoints];
+  for (int j = 0; j < kJoints; ++j) after[j] = now.target_mm[j];
+  after[joint] = target;
+  const int segment = MotionGuard::check_targets(now, after, homing_.homed_mask());
+  if (segment != 0) {
+    ++rx_.refused;
+    ++guard_.stats.refusals;
+    refuse(f, code::kSheathInterlock, static_cast<uint8_t>(segment));
+    return;
+  }
   jl.source = SetpointSource::kJog;
   jl.jog_target_mm = target;
   jl.jog_speed_mm_s = speed > 0.0f ? speed : jl.limits.max_speed_mm_s;
@@ -315,6 +331,40 @@ void Unit::on_homing_command(const hal::CanFrame& f) {
   }
   const float target =
       turbot_can_homing_command_insertion_target_mm_decode(msg.insertion_target_mm);
+  // Motion guard, sheath rule for homing (motion_guard.h). A homed stage
+  // inside a segment's boundary: that segment's backbones are not re-homed
+  // (homing's legs move them one by one). An insertion target inside a
+  // boundary: that segment must be homed, straight, and not in the run.
+  {
+    const uint16_t homed = homing_.homed_mask();
+    GuardSnapshot now;
+    guard_snapshot(now);
+    const bool stage_homed = ((homed >> MotionGuard::kStage) & 1u) != 0u;
+    const float stage_low =
+        std::fmin(now.position_mm[MotionGuard::kStage], now.stop_mm[MotionGuard::kStage]);
+    const bool target_valid = msg.insertion_target_valid != 0u && std::isfinite(target);
+    for (int s = 0; s < 3; ++s) {
+      const float boundary = -MotionGuard::sheath_depth_mm(s) - MotionGuard::kSheathBandMm;
+      const uint16_t seg_mask = MotionGuard::segment_joints_mask(s);
+      const bool rehomes_segment = (msg.joint_mask & seg_mask) != 0u;
+      const bool stage_inside = stage_homed && stage_low < boundary;
+      bool refused = stage_inside && rehomes_segment;
+      if (target_valid && target < boundary) {
+        const bool straight =
+            MotionGuard::judged(s, static_cast<uint16_t>(homed | (1u << 9))) &&
+            MotionGuard::bend_mm(s, now.position_mm) <= MotionGuard::kStraightBendMm &&
+            MotionGuard::bend_mm(s, now.stop_mm) <= MotionGuard::kStraightBendMm &&
+            MotionGuard::bend_mm(s, now.target_mm) <= MotionGuard::kStraightBendMm;
+        refused = refused || rehomes_segment || !straight;
+      }
+      if (refused) {
+        ++rx_.refused;
+        ++guard_.stats.refusals;
+        refuse(f, code::kSheathInterlock, static_cast<uint8_t>(s + 1));
+        return;
+      }
+    }
+  }
   for (int j = 0; j < kJoints; ++j) {
     const BacklashParams& b = joints_[j].backlash_params;
     const bool on = b.mode != BacklashMode::kOff;
@@ -380,13 +430,18 @@ void Unit::on_param_request(const hal::CanFrame& f) {
         // Nothing valid stored: keep the values in force.
         return answer(code::kParamStoreFailed, 0.0f);
       }
+      const uint8_t c = check_param_set(scratch_params_);
+      if (c != code::kOk) return answer(c, 0.0f);
       for (int i = 0; i < params::kCount; ++i) params_[i] = scratch_params_[i];
       apply_all_params();
       return answer(code::kOk, static_cast<float>(store_.sequence()));
     }
     case TURBOT_CAN_PARAM_REQUEST_OP_DEFAULTS_CHOICE: {
       if (busy_state) return answer(code::kWrongState, 0.0f);
-      load_defaults(params_);
+      load_defaults(scratch_params_);
+      const uint8_t c = check_param_set(scratch_params_);
+      if (c != code::kOk) return answer(c, 0.0f);
+      for (int i = 0; i < params::kCount; ++i) params_[i] = scratch_params_[i];
       apply_all_params();
       return answer(code::kOk, 0.0f);
     }
@@ -532,6 +587,21 @@ void Unit::on_config_commit(const hal::CanFrame& f) {
     if (!(q[j] <= target_limit_mm(j, +1) + kSoftLimitBandMm &&
           q[j] >= -(target_limit_mm(j, -1) + kSoftLimitBandMm))) {
       return refuse_group(code::kSoftLimit, static_cast<uint8_t>(j));
+    }
+  }
+
+  // Motion guard, sheath rule on the whole motion: where the backbones are
+  // and will stop (a bend not yet undone), where the stage will stop, and
+  // the group's targets (motion_guard.h).
+  {
+    GuardSnapshot now;
+    guard_snapshot(now);
+    float after[kJoints];
+    for (int j = 0; j < kJoints; ++j) after[j] = q[j];
+    const int segment = MotionGuard::check_targets(now, after, homing_.homed_mask());
+    if (segment != 0) {
+      ++guard_.stats.refusals;
+      return refuse_group(code::kSheathInterlock, static_cast<uint8_t>(segment));
     }
   }
 

@@ -80,9 +80,10 @@ void Unit::send_joint_status(int j) {
   msg.homed = homed ? 1u : 0u;
   msg.enabled = powered_ ? 1u : 0u;
   msg.target_reached = target_reached(j) ? 1u : 0u;
-  msg.soft_limit_active =
-      homed && (std::fabs(jl.measured_mm) >= soft_limit_mm(j) || jl.shaper.wall_limited()) ? 1u
-                                                                                           : 0u;
+  msg.soft_limit_active = homed && (std::fabs(jl.measured_mm) >= soft_limit_mm(j) ||
+                                    jl.shaper.wall_limited() || jl.nut_limited)
+                              ? 1u
+                              : 0u;
   msg.speed_limit_active = jl.speed_limited ? 1u : 0u;
   msg.effort_limit_active = jl.out.effort_limited ? 1u : 0u;
   msg.backlash_comp_on = jl.backlash_params.mode != BacklashMode::kOff ? 1u : 0u;

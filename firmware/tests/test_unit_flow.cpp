@@ -180,7 +180,7 @@ void test_new_stream_after_lost_groups() {
   r->group_counter = static_cast<uint8_t>(r->group_counter + 200);
   CHECK(r->start());
   r->clear_sent();
-  for (int k = 0; k < 50; ++k) {
+  for (int k = 0; k < 120; ++k) {
     r->send_straight(2.0f);
     r->step(4);
   }

@@ -64,9 +64,18 @@ struct Result {
   uint8_t command_id, counter, result, detail, state;
 };
 
+// The plant's default power-up for unit tests: the insertion stage 5 mm out of
+// the sheath (seed Fig. 5.7 case I), so every segment may bend; tests of the
+// sheath rule place it themselves.
+inline turbot::sim::PlantOptions outside_sheath() {
+  turbot::sim::PlantOptions o;
+  o.initial_backbone_mm[9] = 5.0f;
+  return o;
+}
+
 class Rig {
  public:
-  explicit Rig(const turbot::sim::PlantOptions& opt = {}, bool init_unit = true)
+  explicit Rig(const turbot::sim::PlantOptions& opt = outside_sheath(), bool init_unit = true)
       : plant(opt),
         plant_hal(plant),
         motors(plant_hal),

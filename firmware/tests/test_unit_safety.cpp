@@ -220,12 +220,13 @@ void test_host_lost() {
 }
 
 void test_following_error() {
-  auto r = enabled_rig();
-  // No effort available on joint 4: it cannot follow a jog.
+  // No effort available on joint 4 (written in PREOP: a safety parameter
+  // never changes under powered drives): it cannot follow its homing move.
+  auto r = std::make_unique<Rig>();
   CHECK_EQ(r->unit.write_param(params::kEffortLimitPct + 4, 0.0f), 0);
-  r->inject(r->jog(4, 1.5f));
+  r->inject(r->homing(0x3FF));
   int trip = -1;
-  for (int k = 0; k < 1500 && trip < 0; ++k) {
+  for (int k = 0; k < 6000 && trip < 0; ++k) {
     r->step();
     if (has_fault(*r, code::kFollowingError, 4)) trip = k;
   }
@@ -236,15 +237,16 @@ void test_following_error() {
 }
 
 void test_effort_limit() {
-  auto r = enabled_rig();
-  // A weak drive (2 % effort) and a generous following-error window: the
-  // joint saturates for long without a following error.
+  // A weak drive (2 % effort) and a generous following-error window, written
+  // in PREOP: joint 0 saturates on its homing move for long without a
+  // following error.
+  auto r = std::make_unique<Rig>();
   CHECK_EQ(r->unit.write_param(params::kEffortLimitPct + 0, 2.0f), 0);
   CHECK_EQ(r->unit.write_param(params::kFollowingErrorTripMm + 0, 10.0f), 0);
-  r->inject(r->jog(0, 2.0f));
+  r->inject(r->homing(0x3FF));
   int first_sat = -1;
   int trip = -1;
-  for (int k = 0; k < 3000 && trip < 0; ++k) {
+  for (int k = 0; k < 6000 && trip < 0; ++k) {
     r->step();
     if (first_sat < 0 && r->unit.effort_limited(0)) first_sat = k;
     if (has_fault(*r, code::kEffortLimit, 0)) trip = k;
@@ -297,7 +299,7 @@ void test_bus_off() {
 }
 
 void test_corrupt_store_at_boot() {
-  Rig r(turbot::sim::PlantOptions{}, false);
+  Rig r(rig::outside_sheath(), false);
   // A slot that looks written (magic present) but fails its CRC.
   r.nvm.fill(0xFF);
   const uint32_t magic = turbot::core::ParamStore::kMagic;
