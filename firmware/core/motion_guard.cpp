@@ -12,7 +12,33 @@ constexpr float kTwoThirds = 2.0f / 3.0f;
 constexpr float kInvSqrt3 = 0.577350269189626f;
 constexpr float kNoWall = -1e30f;
 
-float max3(float a, float b, float c) { return std::fmax(a, std::fmax(b, c)); }
+// Plain comparisons: fminf/fmaxf are library calls on the Cortex-M4F (no
+// VMINNM), and no NaN reaches these (positions come out of the shaper).
+inline float lo(float a, float b) { return a < b ? a : b; }
+inline float hi(float a, float b) { return a > b ? a : b; }
+inline float max3(float a, float b, float c) { return hi(a, hi(b, c)); }
+
+constexpr float kStraightSq = MotionGuard::kStraightBendMm * MotionGuard::kStraightBendMm;
+
+// Squared bend amplitude (no square root on the per-tick path).
+float bend_sq(int s, const float (&q)[hal::kJointCount]) {
+  float q1 = q[3 * s];
+  float q2 = q[3 * s + 1];
+  float q3 = q[3 * s + 2];
+  if (s == 2) {
+    q1 -= q[3];
+    q2 -= q[4];
+    q3 -= q[5];
+  }
+  const float x = kTwoThirds * (q1 - 0.5f * (q2 + q3));
+  const float y = (q3 - q2) * kInvSqrt3;
+  return x * x + y * y;
+}
+
+bool bent_anywhere(int s, const GuardSnapshot& g) {
+  return bend_sq(s, g.position_mm) > kStraightSq || bend_sq(s, g.stop_mm) > kStraightSq ||
+         bend_sq(s, g.target_mm) > kStraightSq;
+}
 
 bool in_block(int index, int base) { return index >= base && index < base + hal::kJointCount; }
 
@@ -24,28 +50,7 @@ float MotionGuard::sheath_depth_mm(int s) {
   return depth;
 }
 
-float MotionGuard::stop_decel_mm_s2(int j) { return profile::kJoint[j].stop_decel_mm_s2; }
-
-float MotionGuard::stopping_point_mm(int j, float position_mm, float velocity_mm_s, float dt_s) {
-  const float a = stop_decel_mm_s2(j);
-  const float v = std::fabs(velocity_mm_s);
-  const float distance = v * (v + a * dt_s) / (2.0f * a);
-  return position_mm + (velocity_mm_s >= 0.0f ? distance : -distance);
-}
-
-float MotionGuard::bend_mm(int s, const float (&q)[kJoints]) {
-  float q1 = q[3 * s];
-  float q2 = q[3 * s + 1];
-  float q3 = q[3 * s + 2];
-  if (s == 2) {
-    q1 -= q[3];
-    q2 -= q[4];
-    q3 -= q[5];
-  }
-  const float x = kTwoThirds * (q1 - 0.5f * (q2 + q3));
-  const float y = (q3 - q2) * kInvSqrt3;
-  return std::sqrt(x * x + y * y);
-}
+float MotionGuard::bend_mm(int s, const float (&q)[kJoints]) { return std::sqrt(bend_sq(s, q)); }
 
 uint16_t MotionGuard::segment_joints_mask(int s) {
   const uint16_t own = static_cast<uint16_t>(0x7u << (3 * s));
@@ -60,7 +65,7 @@ bool MotionGuard::judged(int s, uint16_t homed_mask) {
 int MotionGuard::check_targets(const GuardSnapshot& now, const float (&new_target_mm)[kJoints],
                                uint16_t homed_mask) {
   const float stage_low =
-      std::fmin(now.position_mm[kStage], std::fmin(now.stop_mm[kStage], new_target_mm[kStage]));
+      lo(now.position_mm[kStage], lo(now.stop_mm[kStage], new_target_mm[kStage]));
   for (int s = 0; s < 3; ++s) {
     if (!judged(s, homed_mask)) continue;
     if (!(stage_low < -sheath_depth_mm(s) - kSheathBandMm)) continue;
@@ -69,8 +74,7 @@ int MotionGuard::check_targets(const GuardSnapshot& now, const float (&new_targe
     if (!(bend > kStraightBendMm)) continue;
     // Bent and sheathed afterwards: accepted only as a way out.
     const float old_target_bend = bend_mm(s, now.target_mm);
-    const bool bend_not_increased =
-        target_bend <= std::fmax(kStraightBendMm, old_target_bend) + kSlackMm;
+    const bool bend_not_increased = target_bend <= hi(kStraightBendMm, old_target_bend) + kSlackMm;
     const bool stage_not_lowered = new_target_mm[kStage] >= now.target_mm[kStage] - kSlackMm;
     if (!(bend_not_increased && stage_not_lowered)) return s + 1;
   }
@@ -81,9 +85,7 @@ float MotionGuard::stage_wall_mm(const GuardSnapshot& now, uint16_t homed_mask, 
   *segment = 0;
   for (int s = 0; s < 3; ++s) {
     if (!judged(s, homed_mask)) continue;
-    const float bend =
-        max3(bend_mm(s, now.position_mm), bend_mm(s, now.stop_mm), bend_mm(s, now.target_mm));
-    if (bend > kStraightBendMm) {
+    if (bent_anywhere(s, now)) {
       *segment = s + 1;
       return -sheath_depth_mm(s);
     }
@@ -93,12 +95,12 @@ float MotionGuard::stage_wall_mm(const GuardSnapshot& now, uint16_t homed_mask, 
 
 int MotionGuard::check_tick(const float (&before_mm)[kJoints], const float (&after_mm)[kJoints],
                             float stage_stop_mm, uint16_t homed_mask) {
-  const float stage_low = std::fmin(after_mm[kStage], stage_stop_mm);
+  const float stage_low = lo(after_mm[kStage], stage_stop_mm);
   for (int s = 0; s < 3; ++s) {
+    if (!(stage_low < -sheath_depth_mm(s) - kSheathBandMm)) break;  // deeper ones neither
     if (!judged(s, homed_mask)) continue;
-    if (!(stage_low < -sheath_depth_mm(s) - kSheathBandMm)) continue;
-    const float bend = bend_mm(s, after_mm);
-    if (bend > kStraightBendMm && bend > bend_mm(s, before_mm) + kSlackMm) return s + 1;
+    const float bend = bend_sq(s, after_mm);
+    if (bend > kStraightSq && std::sqrt(bend) > bend_mm(s, before_mm) + kSlackMm) return s + 1;
   }
   return 0;
 }

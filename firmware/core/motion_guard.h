@@ -33,6 +33,7 @@
 #include <cstdint>
 
 #include "hal/hal.h"
+#include "turbot_profile.h"
 
 namespace turbot::core {
 
@@ -42,6 +43,17 @@ struct GuardSnapshot {
   float stop_mm[hal::kJointCount] = {};      // stopping point at the stop deceleration
   float target_mm[hal::kJointCount] = {};    // where the joint's source drives it
 };
+
+namespace guard_detail {
+// 1 / (2 a_stop) per joint, folded at compile time.
+struct HalfInvDecel {
+  float v[hal::kJointCount];
+  constexpr HalfInvDecel() : v() {
+    for (int j = 0; j < hal::kJointCount; ++j) v[j] = 0.5f / profile::kJoint[j].stop_decel_mm_s2;
+  }
+};
+inline constexpr HalfInvDecel kHalfInvDecel{};
+}  // namespace guard_detail
 
 class MotionGuard {
  public:
@@ -59,10 +71,16 @@ class MotionGuard {
   // Depth of segment s's base (0-based s): inside when q_ins < -depth.
   static float sheath_depth_mm(int s);
   // The profile's stop deceleration of joint j (a floor no parameter lowers).
-  static float stop_decel_mm_s2(int j);
+  static float stop_decel_mm_s2(int j) { return profile::kJoint[j].stop_decel_mm_s2; }
   // Where joint j comes to rest braking at its stop deceleration from
-  // (position, velocity), in the shaper's exact discrete form.
-  static float stopping_point_mm(int j, float position_mm, float velocity_mm_s, float dt_s);
+  // (position, velocity), in the shaper's exact discrete form (inline: ten a
+  // tick).
+  static float stopping_point_mm(int j, float position_mm, float velocity_mm_s, float dt_s) {
+    const float a = stop_decel_mm_s2(j);
+    const float v = velocity_mm_s >= 0.0f ? velocity_mm_s : -velocity_mm_s;
+    const float distance = v * (v + a * dt_s) * guard_detail::kHalfInvDecel.v[j];
+    return position_mm + (velocity_mm_s >= 0.0f ? distance : -distance);
+  }
   // Bend amplitude u (mm) of segment s (0-based) from ten joint positions.
   static float bend_mm(int s, const float (&q)[kJoints]);
   // The joints whose positions a segment's bend depends on, as a mask.

@@ -340,8 +340,9 @@ void Unit::on_homing_command(const hal::CanFrame& f) {
     GuardSnapshot now;
     guard_snapshot(now);
     const bool stage_homed = ((homed >> MotionGuard::kStage) & 1u) != 0u;
-    const float stage_low =
-        std::fmin(now.position_mm[MotionGuard::kStage], now.stop_mm[MotionGuard::kStage]);
+    const float stage_low = now.position_mm[MotionGuard::kStage] < now.stop_mm[MotionGuard::kStage]
+                                ? now.position_mm[MotionGuard::kStage]
+                                : now.stop_mm[MotionGuard::kStage];
     const bool target_valid = msg.insertion_target_valid != 0u && std::isfinite(target);
     for (int s = 0; s < 3; ++s) {
       const float boundary = -MotionGuard::sheath_depth_mm(s) - MotionGuard::kSheathBandMm;

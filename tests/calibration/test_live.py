@@ -19,6 +19,7 @@ import calib_support as cs
 import can
 import numpy as np
 import pytest
+from turbot import sil
 from turbot.calibration import kappa as kp
 from turbot.calibration import params_io, session
 from turbot.calibration import tracker as tk
@@ -72,12 +73,17 @@ class RealTimeSil(threading.Thread):
         self.udp.close()
 
 
-def compensated_unit():
+def compensated_unit(preop_params: dict[str, float] | None = None):
     """Homed, with the plant's own backlash compensated (written through the C
     ABI, not CAN: the live host must be the first to send commands, as a
     freshly started host would be: the unit keeps each command stream's
-    counter and a second host's restart from 0 would read as stale)."""
-    u = cs.homed_unit(seed=8)
+    counter and a second host's restart from 0 would read as stale).
+    preop_params are written before homing: safety parameters (timeouts,
+    gains, ...) are refused while the drives are on."""
+    u = sil.SilUnit(seed=8, initial_backbone_mm=[0.0] * 9 + [cs.INSERTION_MM])
+    for name, value in (preop_params or {}).items():
+        assert u.write_param(u.param_index(param_by_name(name).id), value) == 0
+    assert u.home(), (u.state, u.faults())
     for j in range(9):
         hg = 0.5 * joint_profile(j)["backlash_mm"]
         for fam, v in (
@@ -109,12 +115,12 @@ def lockstep(tmp_path_factory):
 
 
 def test_live_calibration_matches_the_lockstep_one(lockstep, tmp_path) -> None:
-    u, _port, _tr = compensated_unit()
-    channel = f"k2-{uuid.uuid4().hex[:8]}"
     # This machine is shared: a real-time host can stall for tens of ms. The
     # watchdogs are not what is tested here, so give them room.
-    for name, value in (("watchdog_timeout_ms", 500.0), ("host_heartbeat_timeout_ms", 3000.0)):
-        assert u.write_param(u.param_index(param_by_name(name).id), value) == 0
+    u, _port, _tr = compensated_unit(
+        {"watchdog_timeout_ms": 500.0, "host_heartbeat_timeout_ms": 3000.0}
+    )
+    channel = f"k2-{uuid.uuid4().hex[:8]}"
     u.recv()  # what the unit sent while homing in lockstep is history
     with tk.UdpTracker(0, "127.0.0.1") as tracker:
         live = RealTimeSil(u, channel, tracker.port)

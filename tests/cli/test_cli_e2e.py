@@ -237,8 +237,12 @@ def test_config_get_set_dump_restore(sim, tmp_path: Path):
     p = turbot(sim, "config", "get", "watchdog_timeout_ms")
     assert p.returncode == 0, p.stdout + p.stderr
     assert f"watchdog_timeout_ms = {CLI_WATCHDOG_MS:g}" in p.stdout, p.stdout
+    # The unit is homed (drives on): safety parameters (gains, timeouts, ...)
+    # are refused until PREOP; the others are written.
     p = turbot(sim, "config", "set", "pid_kp[3]", "310")
-    assert p.returncode == 0 and "pid_kp[3] = 310" in p.stdout, p.stderr
+    assert_user_error(p, ExitCode.REFUSED, "config set pid_kp[3] refused: WRONG_STATE (6)")
+    p = turbot(sim, "config", "set", "max_speed_mm_s[3]", "3.1")
+    assert p.returncode == 0 and "max_speed_mm_s[3] = 3.1" in p.stdout, p.stderr
     p = turbot(sim, "config", "set", "watchdog_timeout_ms", "5000")
     assert_user_error(p, ExitCode.USAGE, "outside [5, 1000]")
     p = turbot(sim, "config", "set", "no_such", "1")
@@ -247,10 +251,9 @@ def test_config_get_set_dump_restore(sim, tmp_path: Path):
     p = turbot(sim, "config", "dump", str(dump), timeout=120)
     assert p.returncode == 0, p.stderr
     values = json.loads(dump.read_text())
-    assert values["pid_kp[3]"] == pytest.approx(310.0)
-    values["pid_kp[3]"] = 300.0
+    assert values["max_speed_mm_s[3]"] == pytest.approx(3.1)
     small = tmp_path / "small.json"
-    small.write_text(json.dumps({"pid_kp[3]": 300.0}))
+    small.write_text(json.dumps({"max_speed_mm_s[3]": 4.7}))
     assert turbot(sim, "config", "restore", str(small)).returncode == 0
     p = turbot(sim, "config", "restore", str(tmp_path / "missing.json"))
     assert_user_error(p, ExitCode.FILE_ERROR, "cannot read")
@@ -281,7 +284,7 @@ def test_config_identity_is_read_only(sim, tmp_path: Path):
     assert not set(host) & set(values)
     listed = tmp_path / "listed.json"
     listed.write_text(
-        json.dumps({"pid_kp[3]": 300.0, "firmware_version": 1.0, "profile_digest": 5.0})
+        json.dumps({"max_speed_mm_s[3]": 4.7, "firmware_version": 1.0, "profile_digest": 5.0})
     )
     p = turbot(sim, "config", "restore", str(listed))
     assert p.returncode == 0, p.stdout + p.stderr

@@ -14,7 +14,9 @@ except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
 
 @pytest.fixture()
 def moving() -> sil.SilUnit:
-    u = sil.SilUnit(seed=5)
+    # The stage out of the sheath (a backbone jog bends segment 1, refused
+    # while its base is inside).
+    u = sil.SilUnit(seed=5, initial_backbone_mm=[0.0] * 9 + [5.0])
     assert u.home()
     u.enable()
     u.send("JOINT_SETPOINT", joint_index=0, target_mm=1.5, speed_limit_mm_s=0.0)

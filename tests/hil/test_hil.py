@@ -68,6 +68,10 @@ def test_jog_one_joint(unit):
     homed(unit)
     sup = unit.sup
     with enabled(sup):
+        # The insertion keeps its place after homing, which may be a few tens of
+        # um inside the sheath: extend first (the unit refuses any bend of a
+        # segment inside the sheath, a backbone jog included).
+        jog_joint(sup, 9, 2.0, None)
         error = jog_joint(sup, 0, 0.5, 2.0)
     assert abs(error) < 0.002
 
