@@ -4,64 +4,75 @@ pending motion discarded, release only into FAULT."""
 from __future__ import annotations
 
 import pytest
-from turbot import sil
+from turbot.supervisor import NodeState, Refused
 
-try:
-    sil.load_library()
-except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
-    pytest.skip(f"SIL library not built: {exc}", allow_module_level=True)
+from tests.sil_rig import Rig
 
 
 @pytest.fixture()
-def moving() -> sil.SilUnit:
-    u = sil.SilUnit(seed=5)
-    assert u.home()
-    u.enable()
-    u.send("JOINT_SETPOINT", joint_index=0, target_mm=1.5, speed_limit_mm_s=0.0)
-    u.step(200)
+def moving():
+    rig = Rig(seed=5)
+    rig.home()
+    rig.enable()
+    rig.sup.command("JOINT_SETPOINT", {"joint_index": 0, "target_mm": 1.5, "speed_limit_mm_s": 0.0})
+    rig.ms(200)
+    u = rig.unit
     assert abs(u.setpoint_velocity_mm_s(0)) > 4.0
     assert u.plant_enabled and abs(u.plant_duty(0)) > 0.5
-    return u
+    yield rig
+    rig.close()
 
 
 @pytest.mark.parametrize("broadcast", [True, False])
 @pytest.mark.parametrize("payload", [b"", b"\x01", b"\xff" * 8])
-def test_estop_same_tick(moving: sil.SilUnit, broadcast: bool, payload: bytes) -> None:
-    u = moving
+def test_estop_same_tick(moving: Rig, broadcast: bool, payload: bytes) -> None:
+    rig, u, sup = moving, moving.unit, moving.sup
     flushed = u.tx_flushed
     tick = u.ticks
-    u.estop(broadcast=broadcast, data=payload)
-    u.step(1, chunk=1)
+    if payload == b"\x00":
+        sup.estop(broadcast=broadcast)  # the host's own e-stop frame
+    else:
+        sup.send_raw(0 if broadcast else sup.node_id, payload)
+    mark = rig.mark()
+    rig.ms(1)
     assert u.ticks == tick + 1
     assert u.state == "ESTOP"
     assert not u.drives_powered
     assert not u.plant_enabled
     assert all(u.plant_duty(j) == 0.0 for j in range(10))
     assert u.tx_flushed >= flushed
-    reports = [f.signals for f in u.recv("FAULT_REPORT")]
+    reports = rig.received("FAULT_REPORT", mark)
     assert any(r["code"] == u.code("ESTOP") and r["active"] == 1 for r in reports)
+    assert any(f.code == u.code("ESTOP") and f.active for f in sup.faults)
     # Everything but the release is refused with ESTOP_ACTIVE.
-    u.results()
-    u.send("JOINT_SETPOINT", joint_index=0, target_mm=0.0, speed_limit_mm_s=0.0)
-    u.node_control("CLEAR_FAULTS")
-    u.step(2)
-    assert [r["result"] for r in u.results()] == [u.code("ESTOP_ACTIVE")] * 2
+    mark = rig.mark()
+    for refused in (
+        lambda: sup.command(
+            "JOINT_SETPOINT", {"joint_index": 0, "target_mm": 0.0, "speed_limit_mm_s": 0.0}
+        ),
+        lambda: sup.node_control("CLEAR_FAULTS"),
+    ):
+        with pytest.raises(Refused) as exc:
+            refused()
+        assert exc.value.name == "ESTOP_ACTIVE"
+    assert [r["result"] for r in rig.results(mark)] == [u.code("ESTOP_ACTIVE")] * 2
     # Release: FAULT with ESTOP latched, drives still off; CLEAR_FAULTS: READY,
     # holding where the joints stopped (the jog does not resume).
-    u.node_control("ESTOP_RELEASE")
-    u.step(2)
+    sup.node_control("ESTOP_RELEASE")
+    rig.ms(1)
     assert u.state == "FAULT" and not u.drives_powered
     assert (u.code("ESTOP"), 255) in u.faults()
-    u.node_control("CLEAR_FAULTS")
-    u.step(2)
+    sup.node_control("CLEAR_FAULTS")
+    rig.ms(1)
     assert u.state == "READY" and u.drives_powered
+    sup.wait_state([NodeState.READY], 0.2)
     here = u.measured_mm(0)
-    u.step(300)
+    rig.ms(300)
     assert u.measured_mm(0) == pytest.approx(here, abs=0.01)
     assert u.measured_mm(0) < 1.4
 
 
-def test_other_node_estop_is_ignored(moving: sil.SilUnit) -> None:
-    moving.inject(2, b"\x00")  # node 2's e-stop
-    moving.step(1, chunk=1)
-    assert moving.state == "ENABLED" and moving.drives_powered
+def test_other_node_estop_is_ignored(moving: Rig) -> None:
+    moving.sup.send_raw(2, b"\x00")  # node 2's e-stop
+    moving.ms(1)
+    assert moving.unit.state == "ENABLED" and moving.unit.drives_powered

@@ -17,10 +17,7 @@ import pytest
 from turbot import sil
 from turbot.profile import joint_profile
 
-try:
-    sil.load_library()
-except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
-    pytest.skip(f"SIL library not built: {exc}", allow_module_level=True)
+from tests.sil_rig import Rig
 
 HALF_PI = math.pi / 2
 BACKBONES = 9
@@ -42,14 +39,16 @@ def half_play_mm(j: int) -> float:
 def homed_unit(seed: int, *, compensated: bool, mode: int = 1) -> sil.SilUnit:
     rng = random.Random(seed)
     start = [rng.uniform(-0.5, 0.5) for _ in range(BACKBONES)] + [rng.uniform(-5, 5)]
-    u = sil.SilUnit(seed=seed, initial_backbone_mm=start)
+    rig = Rig(seed=seed, initial_backbone_mm=start)
+    u = rig.unit
     if compensated:
         for j in range(BACKBONES):
             assert u.write_param(u.param_index(BACKLASH_MODE + j), float(mode)) == 0
             assert u.write_param(u.param_index(LAMBDA_POS + j), half_play_mm(j)) == 0
             assert u.write_param(u.param_index(LAMBDA_NEG + j), half_play_mm(j)) == 0
-    assert u.home(), (u.state, u.faults())
-    u.step(100)
+    rig.home()
+    rig.ms(100)
+    rig.close()
     return u
 
 

@@ -13,44 +13,49 @@ import pytest
 from turbot import __version__, sil
 from turbot.profile import identity, parameters, version_number
 
-try:
-    sil.load_library()
-except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
-    pytest.skip(f"SIL library not built: {exc}", allow_module_level=True)
+from tests.sil_rig import Rig, rig_factory  # noqa: F401 - the fixture
 
 OPS = {"READ": 1, "WRITE": 2, "SAVE": 3, "LOAD": 4, "DEFAULTS": 5}
 
 
-def request(unit: sil.SilUnit, op: str, param_id: int, value: float = 0.0) -> dict:
-    """One PARAM_REQUEST, one tick, its one PARAM_RESPONSE."""
-    unit.recv("PARAM_RESPONSE")
-    unit.send("PARAM_REQUEST", op=OPS[op], param_id=param_id, value=value)
-    unit.step(1)
-    answers = [f.signals for f in unit.recv("PARAM_RESPONSE")]
-    assert len(answers) == 1, answers
-    a = answers[0]
-    assert a["op"] == OPS[op] and a["param_id"] == param_id
-    return a
+@pytest.fixture()
+def rig(rig_factory) -> Rig:  # noqa: F811
+    r = rig_factory(seed=3)
+    r.ms(2)
+    assert r.unit.state == "PREOP"
+    return r
 
 
 @pytest.fixture()
-def unit() -> sil.SilUnit:
-    u = sil.SilUnit(seed=3)
-    u.heartbeat()
-    u.step(2)
-    assert u.state == "PREOP"
-    return u
+def unit(rig: Rig) -> sil.SilUnit:
+    return rig.unit
+
+
+@pytest.fixture()
+def ask(rig: Rig):
+    def one(unit: sil.SilUnit, op: str, param_id: int, value: float = 0.0) -> dict:
+        """One PARAM_REQUEST from the supervisor, one tick, its one PARAM_RESPONSE."""
+        mark = rig.mark()
+        rig.sup.send("PARAM_REQUEST", {"op": OPS[op], "param_id": param_id, "value": value})
+        rig.ms(1)
+        answers = rig.received("PARAM_RESPONSE", mark)
+        assert len(answers) == 1, answers
+        a = answers[0]
+        assert a["op"] == OPS[op] and a["param_id"] == param_id
+        return a
+
+    return one
 
 
 def stored(unit: sil.SilUnit) -> np.ndarray:
     return np.array([unit.param(i) for i in range(len(parameters()))], dtype=np.float32)
 
 
-def test_read_gives_the_hosts_values(unit: sil.SilUnit) -> None:
+def test_read_gives_the_hosts_values(rig: Rig, unit: sil.SilUnit, ask) -> None:
     names = {p.name for p in identity()}
     assert {"firmware_version", "profile_digest", "param_table_digest"} <= names
     for p in identity():
-        a = request(unit, "READ", p.id)
+        a = ask(unit, "READ", p.id)
         assert a["result"] == 0, p.name
         # Exact: integers below 2^24 survive the float32 wire value unchanged.
         assert a["value"] == p.default, (p.name, a["value"], p.default)
@@ -59,31 +64,33 @@ def test_read_gives_the_hosts_values(unit: sil.SilUnit) -> None:
     assert fw.default == version_number(__version__)
     # Not part of the stored table: the C ABI's flat index does not know them.
     assert all(unit.param_index(p.id) == -1 for p in identity())
+    # The supervisor's check before anything moves agrees.
+    assert rig.sup.check_identity().matches()
 
 
-def test_write_is_refused_and_changes_nothing(unit: sil.SilUnit) -> None:
+def test_write_is_refused_and_changes_nothing(unit: sil.SilUnit, ask) -> None:
     read_only = unit.code("PARAM_READ_ONLY")
     before = stored(unit)
     for p in identity():
         for attempt in (0.0, p.default + 1.0, -p.default, math.nan, p.default):
-            a = request(unit, "WRITE", p.id, attempt)
+            a = ask(unit, "WRITE", p.id, attempt)
             assert a["result"] == read_only, (p.name, attempt, a)
             assert a["value"] == p.default  # the value in force
-        assert request(unit, "READ", p.id)["value"] == p.default
+        assert ask(unit, "READ", p.id)["value"] == p.default
     assert np.array_equal(stored(unit), before)
     assert unit.state == "PREOP" and not unit.faults()
 
 
-def test_save_defaults_load_keep_them(unit: sil.SilUnit) -> None:
+def test_save_defaults_load_keep_them(unit: sil.SilUnit, ask) -> None:
     kp = next(p for p in parameters() if p.name == "pid_kp[0]")
-    assert request(unit, "WRITE", kp.id, 310.0)["result"] == 0
-    assert request(unit, "SAVE", 0)["result"] == 0
-    assert request(unit, "DEFAULTS", 0)["result"] == 0
+    assert ask(unit, "WRITE", kp.id, 310.0)["result"] == 0
+    assert ask(unit, "SAVE", 0)["result"] == 0
+    assert ask(unit, "DEFAULTS", 0)["result"] == 0
     assert unit.param(unit.param_index(kp.id)) == pytest.approx(kp.default)
     for p in identity():
-        assert request(unit, "READ", p.id)["value"] == p.default
-    assert request(unit, "LOAD", 0)["result"] == 0
+        assert ask(unit, "READ", p.id)["value"] == p.default
+    assert ask(unit, "LOAD", 0)["result"] == 0
     assert unit.param(unit.param_index(kp.id)) == pytest.approx(310.0)  # the LOAD did load
     for p in identity():
-        a = request(unit, "READ", p.id)
+        a = ask(unit, "READ", p.id)
         assert a["result"] == 0 and a["value"] == p.default

@@ -3,35 +3,30 @@
 from __future__ import annotations
 
 import pytest
-from turbot import sil
+from turbot.supervisor import Refused, Supervisor
 
-try:
-    sil.load_library()
-except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
-    pytest.skip(f"SIL library not built: {exc}", allow_module_level=True)
+from tests.sil_rig import Rig
 
 
 def test_new_session_resyncs_every_command_stream() -> None:
-    u = sil.SilUnit(seed=5)
-    u.heartbeat()
-    for _ in range(40):  # the old host got its node-control counter to 40
-        u.send("PARAM_REQUEST", op=1, param_id=1, value=0.0)
-        u.step(1)
-    u.recv()
-    # Same session, counter back at 0: an old frame, refused.
-    u.counters.clear()
-    u.send("PARAM_REQUEST", op=1, param_id=1, value=0.0)
-    u.step(2)
-    # An E2E refusal is answered by COMMAND_RESULT (command_id = PARAM_REQUEST's).
-    assert not u.recv("PARAM_RESPONSE")
-    (refusal,) = u.results()
-    assert (refusal["command_id"], refusal["result"]) == (9, u.code("STALE_COUNTER"))
+    rig = Rig(seed=5, session_id=1)
+    for _ in range(40):  # the old host got its PARAM_REQUEST counter to 40
+        assert rig.sup.param("READ", 1) == pytest.approx(50.0)
+    rig.sup.close()
+    # Same session, counter back at 0: an old frame, refused. An E2E refusal
+    # is answered by COMMAND_RESULT (command_id = PARAM_REQUEST's).
+    same = Supervisor(rig.bus, session_id=1).start()
+    mark = rig.mark()
+    with pytest.raises(Refused) as refused:
+        same.param("READ", 1)
+    assert refused.value.name == "STALE_COUNTER"
+    assert not rig.received("PARAM_RESPONSE", mark)
+    # (Its first heartbeat repeats the old host's counter 0 too: DUPLICATE_COUNTER.)
+    answers = [r["result"] for r in rig.results(mark) if r["command_id"] == 9]
+    assert answers == [rig.code("STALE_COUNTER")]
+    same.close()
     # The restarted host announces its new session; its fresh counters are good.
-    u.host_session = (u.host_session + 1) & 0xFFFF
-    u.counters.clear()
-    u.heartbeat()
-    u.step(1)
-    u.send("PARAM_REQUEST", op=1, param_id=1, value=0.0)
-    u.step(2)
-    (resp,) = [f.signals for f in u.recv("PARAM_RESPONSE")]
-    assert resp["result"] == 0 and resp["value"] == pytest.approx(50.0)
+    fresh = Supervisor(rig.bus, session_id=2).start()
+    assert fresh.param("READ", 1) == pytest.approx(50.0)
+    fresh.close()
+    rig.bus.shutdown()

@@ -4,35 +4,35 @@ SHEATH_INTERLOCK (detail = segment) and changes nothing."""
 
 from __future__ import annotations
 
-import math
-
 import pytest
 from turbot import sil
 
-try:
-    sil.load_library()
-except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
-    pytest.skip(f"SIL library not built: {exc}", allow_module_level=True)
+from tests.sil_rig import HALF_PI, Rig
 
-HALF_PI = math.pi / 2
 L1, L2 = 18.0, 20.0
 BENT = HALF_PI - 0.5
 
 
 @pytest.fixture(scope="module")
-def unit() -> sil.SilUnit:
-    u = sil.SilUnit(seed=3, initial_backbone_mm=[0.0] * 9 + [-50.0])
-    assert u.home()
-    u.enable()
-    return u
+def rig():
+    r = Rig(seed=3, initial_backbone_mm=[0.0] * 9 + [-50.0])
+    r.home()
+    r.enable()
+    yield r
+    r.close()
 
 
-def stream_to(u: sil.SilUnit, q_ins: float) -> None:
+@pytest.fixture(scope="module")
+def unit(rig: Rig) -> sil.SilUnit:
+    return rig.unit
+
+
+def stream_to(rig: Rig, q_ins: float) -> None:
     """Straight groups until every setpoint sits there (q = 0, insertion q_ins)."""
+    u = rig.unit
     goal = [0.0] * 9 + [q_ins]
     for _ in range(2000):
-        u.send_group([HALF_PI] * 3, [0.0] * 3, q_ins, period_ms=4.0)
-        u.step(4)
+        rig.group([HALF_PI] * 3, [0.0] * 3, q_ins)
         if all(abs(u.setpoint_mm(j) - goal[j]) < 1e-6 for j in range(10)):
             break
     assert [u.setpoint_mm(j) for j in range(10)] == pytest.approx(goal, abs=1e-5)
@@ -51,15 +51,17 @@ CASES = [
 
 
 @pytest.mark.parametrize(("q_ins", "segment", "refused"), CASES)
-def test_interlock_cases(unit: sil.SilUnit, q_ins: float, segment: int, refused: bool) -> None:
-    stream_to(unit, q_ins)
+def test_interlock_cases(
+    rig: Rig, unit: sil.SilUnit, q_ins: float, segment: int, refused: bool
+) -> None:
+    stream_to(rig, q_ins)
     theta = [HALF_PI] * 3
     theta[segment - 1] = BENT
     before = [unit.setpoint_mm(j) for j in range(10)]
-    unit.results()
-    unit.send_group(theta, [0.0] * 3, q_ins, period_ms=4.0)
-    unit.step(2)
-    results = unit.results()
+    mark, refusals = rig.mark(), len(rig.sup.refusals)
+    rig.group(theta, [0.0] * 3, q_ins, ms=2)
+    results = rig.results(mark)
+    assert [r["result"] for r in rig.sup.refusals[refusals:]] == [r["result"] for r in results]
     if refused:
         assert [(r["command_id"], r["result"], r["detail"]) for r in results] == [
             (6, unit.code("SHEATH_INTERLOCK"), segment)
@@ -69,19 +71,17 @@ def test_interlock_cases(unit: sil.SilUnit, q_ins: float, segment: int, refused:
     else:
         assert results == []  # groups answer only on refusal
         for _ in range(50):  # keep streaming it (the watchdog wants fresh groups)
-            unit.send_group(theta, [0.0] * 3, q_ins, period_ms=4.0)
-            unit.step(4)
+            rig.group(theta, [0.0] * 3, q_ins)
         assert any(abs(unit.setpoint_mm(j) - before[j]) > 0.1 for j in range(9))
     # Back to straight for the next case.
-    stream_to(unit, q_ins)
+    stream_to(rig, q_ins)
     assert unit.state == "ENABLED"
 
 
-def test_retracting_while_bent_is_refused(unit: sil.SilUnit) -> None:
+def test_retracting_while_bent_is_refused(rig: Rig, unit: sil.SilUnit) -> None:
     """The lower of the current and the commanded insertion decides: a group
     that retracts segment 1 into the sheath while still bent is refused."""
-    stream_to(unit, 1.0)
-    unit.results()
-    unit.send_group([BENT, HALF_PI, HALF_PI], [0.0] * 3, -2.0, period_ms=4.0)
-    unit.step(2)
-    assert [r["result"] for r in unit.results()] == [unit.code("SHEATH_INTERLOCK")]
+    stream_to(rig, 1.0)
+    mark = rig.mark()
+    rig.group([BENT, HALF_PI, HALF_PI], [0.0] * 3, -2.0, ms=2)
+    assert [r["result"] for r in rig.results(mark)] == [unit.code("SHEATH_INTERLOCK")]

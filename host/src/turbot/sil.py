@@ -198,6 +198,19 @@ class SilUnit:
             if self.heartbeat_period_ticks > 0 and self.ticks % self.heartbeat_period_ticks == 0:
                 self.heartbeat()
 
+    def advance(self, ticks: int) -> None:
+        """Advance `ticks` 1 ms ticks; sent frames stay queued for take_sent()
+        (the unit's TX queue holds 256: take them at least every ~100 ticks)."""
+        if ticks > 0:
+            self.lib.turbot_sil_step(self._h, ticks)
+
+    def take_sent(self) -> list[tuple[int, bytes]]:
+        """The frames the unit sent since the last take, raw (id, data), oldest first."""
+        out = []
+        while self.lib.turbot_sil_take_sent(self._h, self._id, self._dlc, self._buf):
+            out.append((int(self._id[0]), bytes(self._buf[0 : self._dlc[0]])))
+        return out
+
     def step_until(self, predicate, timeout_s: float, *, chunk: int = 10) -> bool:
         """Step until predicate(self) is true (checked every `chunk` ticks)."""
         end = self.ticks + round(timeout_s / TICK_S)

@@ -7,6 +7,14 @@ wait for the unit's COMMAND_RESULT (or PARAM_RESPONSE) with a timeout and
 return, or raise :class:`Refused` carrying the unit's code in words. The
 :class:`SetpointStreamer` sends configuration groups on absolute deadlines and
 accounts for its own lateness.
+
+Time comes from a :class:`Clock` (default: the host's monotonic clock and
+sleep). A :class:`SteppedClock` is a simulation's: time passes only when it
+is slept on, so the supervisor runs no threads there; it receives and sends
+its heartbeat after every step of the clock, in the caller's thread, and
+every wait (commands, states, streaming deadlines) steps the simulation. A bus
+that has a ``clock`` attribute (the lockstep SIL, :mod:`turbot.sil_bus`)
+brings its own.
 """
 
 from __future__ import annotations
@@ -19,7 +27,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import can
 import numpy as np
@@ -34,6 +42,40 @@ HEARTBEAT_FUNCTION = 16  # UNIT_HEARTBEAT, from the DBC's identifier layout
 # A standard data frame without stuffing: SOF, id, RTR, IDE, r0, DLC (19), CRC
 # and delimiter (16), ACK (2), EOF (7), intermission (3), plus 8 per data byte.
 MIN_FRAME_BITS = 47
+
+
+class Clock(Protocol):
+    """Where the supervisor reads the time and waits."""
+
+    def now(self) -> float: ...
+    def sleep(self, seconds: float) -> None: ...
+
+
+@runtime_checkable
+class SteppedClock(Clock, Protocol):
+    """A clock that advances only when slept on (a lockstep simulation); it
+    calls every attached listener after each step it takes."""
+
+    def attach(self, listener: Callable[[], None]) -> Callable[[], None]:
+        """Start calling `listener()` after every step; returns its detach."""
+        ...
+
+
+class SystemClock:
+    """The host's clock: time.monotonic and time.sleep."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            time.sleep(seconds)
+
+
+SYSTEM_CLOCK = SystemClock()
+# How often a wait on a stepped clock looks at its predicate: one tick of the
+# simulated unit, so a lockstep run reacts as soon as the frame is there.
+STEPPED_POLL_S = 1e-3
 
 
 class NoUnit(UserError):  # noqa: N818 - reads as a sentence: raise NoUnit(...)
@@ -240,8 +282,13 @@ class Supervisor:
         codec: Codec | None = None,
         heartbeat_hz: float = 10.0,
         session_id: int | None = None,
+        clock: Clock | None = None,
     ) -> None:
         self.bus = bus
+        self.clock: Clock = clock or getattr(bus, "clock", None) or SYSTEM_CLOCK
+        self._stepped = isinstance(self.clock, SteppedClock)
+        self._detach: Callable[[], None] | None = None
+        self._next_heartbeat = 0.0
         self.codec = codec or Codec(node_id=node_id)
         self.node_id = node_id
         self.status = UnitStatus()
@@ -271,6 +318,11 @@ class Supervisor:
 
     # --- lifecycle -----------------------------------------------------------------
     def start(self) -> Supervisor:
+        if self._stepped:
+            self._next_heartbeat = self.clock.now()
+            self._service()
+            self._detach = self.clock.attach(self._service)  # type: ignore[attr-defined]
+            return self
         self._threads = [threading.Thread(target=self._rx_loop, name="turbot-rx", daemon=True)]
         if self._heartbeat_period:
             self._threads.append(
@@ -282,6 +334,9 @@ class Supervisor:
 
     def close(self) -> None:
         self._stop.set()
+        if self._detach is not None:
+            self._detach()
+            self._detach = None
         for t in self._threads:
             t.join(timeout=1.0)
 
@@ -338,7 +393,7 @@ class Supervisor:
             self._pending[(function, counter)] = pending
         try:
             self.send(name, signals, counter=counter)
-            if not pending.event.wait(timeout_s):
+            if not self.wait_for(pending.event.is_set, timeout_s):
                 raise NoUnit(
                     f"{what or name}: no answer from unit {self.node_id} within {timeout_s:g} s"
                 )
@@ -414,7 +469,7 @@ class Supervisor:
             self.send(
                 "PARAM_REQUEST", {"op": ops[op], "param_id": param_id, "value": value}, counter
             )
-            if not pending.event.wait(timeout_s):
+            if not self.wait_for(pending.event.is_set, timeout_s):
                 raise NoUnit(f"{what or f'parameter {op}'}: no answer from unit {self.node_id}")
         finally:
             with self._lock:
@@ -486,10 +541,16 @@ class Supervisor:
 
     # --- waiting on the unit -----------------------------------------------------------
     def wait_for(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
+        if self._stepped:
+            for _ in range(math.ceil(timeout_s / STEPPED_POLL_S - 1e-6)):
+                if predicate():
+                    return True
+                self.clock.sleep(STEPPED_POLL_S)
+            return bool(predicate())
+        deadline = self.clock.now() + timeout_s
         with self._changed:
             while not predicate():
-                left = deadline - time.monotonic()
+                left = deadline - self.clock.now()
                 if left <= 0:
                     return False
                 self._changed.wait(min(left, 0.05))
@@ -517,7 +578,7 @@ class Supervisor:
 
     def heartbeat_age_s(self) -> float:
         return (
-            time.monotonic() - self.status.last_heartbeat
+            self.clock.now() - self.status.last_heartbeat
             if self.status.last_heartbeat
             else math.inf
         )
@@ -535,7 +596,24 @@ class Supervisor:
                 if msg is not None and msg.is_error_frame:
                     self.rx_errors += 1
                 continue
-            self.handle(msg.arbitration_id, bytes(msg.data), time.monotonic())
+            self.handle(msg.arbitration_id, bytes(msg.data), self.clock.now())
+
+    def _service(self) -> None:
+        """A stepped clock's listener: what the two threads do otherwise."""
+        now = self.clock.now()
+        while (msg := self.bus.recv(timeout=0)) is not None:
+            if msg.is_error_frame:
+                self.rx_errors += 1
+            elif not msg.is_remote_frame:
+                self.handle(msg.arbitration_id, bytes(msg.data), now)
+        if self._heartbeat_period and now >= self._next_heartbeat:
+            with contextlib.suppress(UserError):
+                self.send(
+                    "HOST_HEARTBEAT", {"host_state": self.host_state, "session_id": self.session_id}
+                )
+            self._next_heartbeat += self._heartbeat_period
+            if self._next_heartbeat <= now:  # a step longer than the period
+                self._next_heartbeat = now + self._heartbeat_period
 
     def handle(self, frame_id: int, data: bytes, now: float) -> None:
         """Decode one received frame into the supervisor's state."""
@@ -606,7 +684,7 @@ class Supervisor:
         (-1, 0, 0, 0) if silent. The load counts unstuffed frame lengths at
         1 Mbit/s, so it is a lower bound."""
         before, bits_before = dict(self.frames_by_id), self.bits_heard
-        time.sleep(window_s)
+        self.clock.sleep(window_s)
         after, bits = dict(self.frames_by_id), self.bits_heard - bits_before
         delta = {i: n - before.get(i, 0) for i, n in after.items()}
         total = sum(delta.values())
@@ -617,7 +695,7 @@ class Supervisor:
         return top, delta[top] / window_s, delta[top] / total, load
 
     def _heartbeat_loop(self) -> None:
-        next_t = time.monotonic()
+        next_t = self.clock.now()
         while not self._stop.is_set():
             # A bus that went away is reported by the receive side.
             with contextlib.suppress(UserError):
@@ -625,7 +703,7 @@ class Supervisor:
                     "HOST_HEARTBEAT", {"host_state": self.host_state, "session_id": self.session_id}
                 )
             next_t += self._heartbeat_period
-            self._stop.wait(max(0.0, next_t - time.monotonic()))
+            self._stop.wait(max(0.0, next_t - self.clock.now()))
 
 
 @dataclass
@@ -693,14 +771,15 @@ class SetpointStreamer:
         duration_s: float | None = None,
         should_stop: Callable[[], bool] | None = None,
     ) -> StreamStats:
-        start = time.monotonic()
+        clock = self.sup.clock
+        start = clock.now()
         k = 0
         while True:
             deadline = start + k * self.period_s
-            now = time.monotonic()
+            now = clock.now()
             if now < deadline:
-                time.sleep(deadline - now)
-                now = time.monotonic()
+                clock.sleep(deadline - now)
+                now = clock.now()
             late = now - deadline
             if late > self.period_s:
                 skip = int(late // self.period_s)

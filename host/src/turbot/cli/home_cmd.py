@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
+from turbot import operations
 from turbot.cli.common import add_unit_arguments, connected, progress_bar
 from turbot.errors import describe
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import INSERTION_JOINT, JOINT_COUNT, JOINT_NAMES, param_by_name
-from turbot.supervisor import NodeState, Supervisor, UnitFault
+from turbot.supervisor import NodeState, Supervisor
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -47,45 +47,13 @@ def home(
     timeout_s: float,
     show: bool = True,
 ) -> dict[int, dict]:
-    """Run homing; returns the final HOMING_STATUS of each joint."""
-    mask = sum(1 << j for j in joints)
-    signals = {
-        "joint_mask": mask,
-        "insertion_target_valid": int(insertion_target is not None),
-        "insertion_target_mm": insertion_target or 0.0,
-    }
-    sup.homing.clear()
-    sup.command("HOMING_COMMAND", signals, what="homing")
-    start = time.monotonic()
-    last_draw = 0.0
-    done_phases = (5, 6)  # DONE, FAILED (HOMING_STATUS.phase)
-    sup.wait_for(lambda: sup.status.state == NodeState.HOMING, 1.0)  # next heartbeat
-    while True:
-        # The heartbeat (state, homed mask) is authoritative: a slow host may miss
-        # some HOMING_STATUS frames, which only add per-joint detail.
-        state = sup.status.state
-        statuses_done = all(sup.homing.get(j, {}).get("phase") in done_phases for j in joints)
-        mask_done = sup.status.homed_mask & mask == mask
-        if state != NodeState.HOMING and (statuses_done or mask_done):
-            break
-        if state in (NodeState.FAULT, NodeState.ESTOP):
-            break
-        if time.monotonic() - start > timeout_s:
-            raise UnitFault(
-                f"homing did not finish within {timeout_s:g} s (unit {sup.state_name()})"
-            )
-        if show and time.monotonic() - last_draw > 0.25:
-            _draw(sup, joints)
-            last_draw = time.monotonic()
-        time.sleep(0.02)
+    """Run homing (turbot.operations.home) with a progress display."""
+    result = operations.home(
+        sup, joints, insertion_target, timeout_s, progress=_draw if show else None
+    )
     if show:
         _draw(sup, joints, final=True)
-    out = {}
-    for j in joints:
-        h = dict(sup.homing.get(j, {}))
-        h["ok"] = bool(sup.status.homed_mask >> j & 1) and int(h.get("result", 0)) == 0
-        out[j] = h
-    return out
+    return result
 
 
 def _draw(sup: Supervisor, joints: list[int], final: bool = False) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import time
 
 from turbot.cli.common import add_unit_arguments, connected
 from turbot.exitcodes import ExitCode
@@ -79,13 +78,13 @@ def _hold_enabled(sup, hold_s: float | None) -> int:
         flush=True,
     )
     sup.wait_state([NodeState.ENABLED], 1.0)  # the next heartbeat confirms it
-    start = time.monotonic()
+    start = sup.clock.now()
     try:
-        while hold_s is None or time.monotonic() - start < hold_s:
+        while hold_s is None or sup.clock.now() - start < hold_s:
             if sup.status.state != NodeState.ENABLED:
                 print(f"the unit left ENABLED: {sup.state_name()}")
                 return int(ExitCode.UNIT_FAULT)
-            time.sleep(0.05)
+            sup.clock.sleep(0.05)
     except KeyboardInterrupt:
         pass
     sup.node_control("STOP")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 
 from turbot.cli.common import add_unit_arguments, connected
 from turbot.errors import describe
@@ -148,4 +147,4 @@ def run(args: argparse.Namespace) -> int:
             if args.identity and str(ident["profile"]).startswith("not read while"):
                 ident = identity_summary(sup)  # read when it may be (cached once read)
             print("\x1b[2J\x1b[H" + render(snapshot(sup, ident)), flush=True)
-            time.sleep(args.period)
+            sup.clock.sleep(args.period)

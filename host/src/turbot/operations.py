@@ -1,0 +1,273 @@
+"""Operations on a unit, over a :class:`~turbot.supervisor.Supervisor` on any
+bus: homing, enabling and holding, streaming a trajectory and ending the
+stream, the measured configuration. The command line, the benchmarks, the
+calibration and the fault rigs all run these; the lockstep SIL bus
+(:mod:`turbot.sil_bus`) runs them in simulated time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Iterator, Sequence
+
+import numpy as np
+
+from turbot.exitcodes import ExitCode, UserError
+from turbot.profile import JOINT_COUNT
+from turbot.supervisor import NodeState, SetpointStreamer, Supervisor, UnitFault
+from turbot.trajectories import Trajectory
+
+
+def home(
+    sup: Supervisor,
+    joints: Sequence[int],
+    insertion_target: float | None,
+    timeout_s: float,
+    progress: Callable[[Supervisor, list[int]], None] | None = None,
+) -> dict[int, dict]:
+    """Home `joints` (HOMING_COMMAND, then wait for the unit to finish);
+    returns each joint's final HOMING_STATUS with "ok". ``progress(sup,
+    joints)`` is called about every 0.25 s while homing runs."""
+    joints = list(joints)
+    mask = sum(1 << j for j in joints)
+    signals = {
+        "joint_mask": mask,
+        "insertion_target_valid": int(insertion_target is not None),
+        "insertion_target_mm": insertion_target or 0.0,
+    }
+    clock = sup.clock
+    sup.homing.clear()
+    sup.command("HOMING_COMMAND", signals, what="homing")
+    start = clock.now()
+    last_draw = 0.0
+    done_phases = (5, 6)  # DONE, FAILED (HOMING_STATUS.phase)
+    sup.wait_for(lambda: sup.status.state == NodeState.HOMING, 1.0)  # next heartbeat
+    while True:
+        # The heartbeat (state, homed mask) is authoritative: a slow host may miss
+        # some HOMING_STATUS frames, which only add per-joint detail.
+        state = sup.status.state
+        statuses_done = all(sup.homing.get(j, {}).get("phase") in done_phases for j in joints)
+        mask_done = sup.status.homed_mask & mask == mask
+        if state != NodeState.HOMING and (statuses_done or mask_done):
+            break
+        if state in (NodeState.FAULT, NodeState.ESTOP):
+            break
+        if clock.now() - start > timeout_s:
+            raise UnitFault(
+                f"homing did not finish within {timeout_s:g} s (unit {sup.state_name()})"
+            )
+        if progress is not None and clock.now() - last_draw > 0.25:
+            progress(sup, joints)
+            last_draw = clock.now()
+        clock.sleep(0.02)
+    out = {}
+    for j in joints:
+        h = dict(sup.homing.get(j, {}))
+        h["ok"] = bool(sup.status.homed_mask >> j & 1) and int(h.get("result", 0)) == 0
+        out[j] = h
+    return out
+
+
+def home_all(sup: Supervisor, timeout_s: float = 20.0) -> None:
+    """Home every joint; UnitFault naming the joints (and faults) unless READY after."""
+    result = home(sup, range(JOINT_COUNT), None, timeout_s)
+    failed = [j for j, h in result.items() if not h["ok"]]
+    if failed or sup.status.state != NodeState.READY:
+        faults = "; ".join(f.words() for f in sup.faults if f.active)
+        raise UnitFault(
+            f"homing failed (unit {sup.state_name()}"
+            + (f", joints {failed}" if failed else "")
+            + (f": {faults}" if faults else "")
+            + ")"
+        )
+
+
+def enable(sup: Supervisor) -> None:
+    """START from READY (ENABLED: holding until setpoints come); no-op when ENABLED."""
+    if sup.status.state == NodeState.ENABLED:
+        return
+    if sup.status.state != NodeState.READY:
+        raise UserError(
+            f"the unit is {sup.state_name()}: motion needs READY or ENABLED"
+            + (" (home it first: turbot home)" if sup.status.state == NodeState.PREOP else ""),
+            ExitCode.REFUSED,
+        )
+    sup.node_control("START")
+    sup.wait_state([NodeState.ENABLED], 1.0)
+
+
+def hold(sup: Supervisor, timeout_s: float = 3.0) -> None:
+    """STOP from ENABLED: the unit decelerates to a hold in READY."""
+    if sup.status.state == NodeState.READY:
+        return
+    sup.node_control("STOP")
+    sup.wait_state([NodeState.READY], timeout_s)
+
+
+@contextlib.contextmanager
+def enabled(sup: Supervisor, keep: bool = False) -> Iterator[None]:
+    """ENABLED for the duration (START if READY; back to READY after unless keep)."""
+    started = sup.status.state != NodeState.ENABLED
+    enable(sup)
+    try:
+        yield
+    except BaseException:
+        # The unit may be unreachable (that may be why we are leaving): a
+        # failed STOP must not hide the reason.
+        if started and not keep and sup.status.state == NodeState.ENABLED:
+            with contextlib.suppress(UserError):
+                sup.node_control("STOP")
+        raise
+    if started and not keep and sup.status.state == NodeState.ENABLED:
+        sup.node_control("STOP")
+
+
+def measured_configuration(sup: Supervisor, timeout_s: float = 0.5) -> np.ndarray:
+    """psi (7,) from CONFIG_STATUS and the insertion joint's position."""
+    t = sup.telemetry
+    ok = sup.wait_for(
+        lambda: (
+            bool(np.all(np.isfinite(t.latest_config))) and math.isfinite(t.latest_position_mm[9])
+        ),
+        timeout_s,
+    )
+    if not ok:
+        raise UnitFault("no configuration status from the unit")
+    return np.concatenate([t.latest_config, [t.latest_position_mm[9]]])
+
+
+def stream(
+    sup: Supervisor, traj: Trajectory, rate_hz: float, settle_s: float = 0.3
+) -> SetpointStreamer:
+    """Stream a trajectory and end the stream deliberately.
+
+    After the last point the final setpoint is held for ``settle_s``, then STOP
+    goes out at once: the setpoint watchdog (fed only by setpoints) would
+    otherwise stop the unit with WATCHDOG_TIMEOUT as soon as the host falls
+    silent. The unit ends in READY, holding. Stops early and raises if the
+    unit faults (its FAULT_REPORT, or its heartbeat's state), restarts or
+    refuses a setpoint.
+    """
+    streamer = SetpointStreamer(sup, rate_hz)
+    refusals_before = len(sup.refusals)
+    faults_before = len(sup.faults)
+    restarts_before = len(sup.status.restarts)
+
+    def stop() -> bool:
+        return (
+            sup.status.state != NodeState.ENABLED
+            or len(sup.refusals) > refusals_before
+            or any(f.active for f in sup.faults[faults_before:])
+            or len(sup.status.restarts) > restarts_before
+            or sup.heartbeat_age_s() > HEARTBEAT_STALE_S
+        )
+
+    end = traj.duration_s
+    streamer.run(lambda t: traj.at(min(t, end)), duration_s=end + settle_s, should_stop=stop)
+    end_stream(
+        sup,
+        refusals_before,
+        "configuration setpoint",
+        "while streaming",
+        faults_before=faults_before,
+        restarts_before=restarts_before,
+    )
+    return streamer
+
+
+# A unit heartbeat older than this (10 Hz heartbeats) means the unit is not
+# heard any more: dead, bus-off, or starved by higher-priority traffic.
+HEARTBEAT_STALE_S = 0.5
+
+
+def end_stream(
+    sup: Supervisor,
+    refusals_before: int,
+    what: str,
+    during: str,
+    faults_before: int | None = None,
+    restarts_before: int | None = None,
+) -> None:
+    """End a setpoint stream deliberately and report why it stopped, if it did.
+
+    STOP goes out while the unit is still ENABLED: refused groups do not feed
+    the setpoint watchdog, so silence from here on would fault the unit. The
+    verdict waits for a heartbeat sent after the stream ended (the state seen
+    so far may be one heartbeat old). A restart of the unit comes first (it
+    explains everything after it); then a fault the unit latched, because
+    every setpoint after a fault is refused with WRONG_STATE. When the unit's
+    heartbeat has stopped, the message says so and names the busiest
+    identifier on the bus: a node flooding the bus at a higher priority
+    starves the setpoints (the watchdog stops the unit) and the heartbeat.
+    """
+    from turbot.supervisor import NoUnit
+
+    def check_restart() -> None:
+        if restarts_before is not None and len(sup.status.restarts) > restarts_before:
+            raise UnitFault(
+                f"the unit restarted {during} (its uptime went back to "
+                f"{sup.status.uptime_s:.2f} s): it is {sup.state_name()} and has forgotten "
+                "its homing; home it again (turbot home)"
+            )
+
+    check_restart()
+    new_faults = (
+        [] if faults_before is None else [f for f in sup.faults[faults_before:] if f.active]
+    )
+    if sup.status.state == NodeState.ENABLED:
+        try:
+            sup.node_control("STOP")
+        except NoUnit:
+            if not new_faults and sup.heartbeat_age_s() < HEARTBEAT_STALE_S:
+                raise
+    ended = sup.clock.now()
+    sup.wait_for(lambda: sup.status.last_heartbeat > ended, 0.5)
+    # A restarted unit refuses the setpoints (NOT_HOMED) before its first
+    # heartbeat tells why: judge after that heartbeat.
+    check_restart()
+    silent = sup.heartbeat_age_s() > HEARTBEAT_STALE_S
+    if silent:
+        raise UnitFault(silent_unit_message(sup, during, new_faults))
+    if new_faults or sup.status.state not in (NodeState.READY, NodeState.ENABLED):
+        raised = new_faults or [f for f in sup.faults if f.active]
+        faults = "; ".join(f.words() for f in raised[-3:]) or sup.state_name()
+        raise UnitFault(f"the unit stopped {during}: {faults}")
+    if len(sup.refusals) > refusals_before:
+        from turbot.supervisor import Refused
+
+        r = sup.refusals[refusals_before]
+        raise Refused(what, int(r["result"]), int(r.get("detail", 255)))
+
+
+def silent_unit_message(sup: Supervisor, during: str, faults: list) -> str:
+    """Why a unit stopped being heard, as far as the host can tell.
+
+    Frames from the unit stopped, so the latest state is old. The setpoints
+    go the same way as the unit's frames (the same bus), so the unit's
+    setpoint watchdog stops it whatever the cause: say so, and name the
+    busiest identifier heard meanwhile (a babbling node at a higher priority
+    than the setpoints starves them and the heartbeat alike).
+    """
+    age = sup.heartbeat_age_s()
+    message = (
+        f"the unit went silent {during}: no heartbeat for {age:.1f} s (last state "
+        f"{sup.state_name()})"
+    )
+    if faults:
+        message += "; it reported " + "; ".join(f.words() for f in faults[-3:])
+    else:
+        message += (
+            "; setpoints cannot reach it either, so its setpoint watchdog stops it "
+            "(WATCHDOG_TIMEOUT, reported when it is heard again)"
+        )
+    frame_id, rate, share, load = sup.bus_census(0.3)
+    if frame_id < 0:
+        return message + "; nothing heard on the bus (cable, bus-off or the unit is down)"
+    message += (
+        f"; bus load at least {load:.0%}: id 0x{frame_id:03X} takes {share:.0%} of the "
+        f"frames heard ({rate:.0f} frames/s)"
+    )
+    if frame_id < sup.codec.message("CONFIG_SETPOINT_SEG1").frame_id:
+        message += ", above the setpoints' priority: the setpoints are starved"
+    return message
