@@ -1,4 +1,5 @@
-"""Shared set-up of the calibration tests: lockstep SIL units, homed, out of the sheath.
+"""Shared set-up of the calibration tests: lockstep SIL units on the SIL bus,
+homed through the Supervisor, out of the sheath.
 
 Imported by each test module (it skips the module when the SIL library is not built)."""
 
@@ -7,28 +8,25 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
+from turbot import operations as ops
 from turbot import sil
 from turbot.calibration.jointmap import BACKBONE_ANGLES, HALF_PI
-from turbot.calibration.port import SilPort
 from turbot.calibration.tracker import SilTracker
+from turbot.supervisor import Supervisor
 
-try:
-    sil.load_library()
-except sil.SilLibraryMissingError as exc:  # the lead's CI builds it first
-    pytest.skip(f"SIL library not built: {exc}", allow_module_level=True)
+from tests.sil_rig import Rig
 
 INSERTION_MM = 5.0  # every segment out of the sheath at power-up
 
 
-def homed_unit(seed: int = 1) -> sil.SilUnit:
-    u = sil.SilUnit(seed=seed, initial_backbone_mm=[0.0] * 9 + [INSERTION_MM])
-    assert u.home(), (u.state, u.faults())
-    return u
+def homed(seed: int = 1) -> Rig:
+    rig = Rig(seed=seed, initial_backbone_mm=[0.0] * 9 + [INSERTION_MM])
+    rig.home()
+    return rig
 
 
-def port_and_tracker(u: sil.SilUnit) -> tuple[SilPort, SilTracker]:
-    return SilPort(u), SilTracker(u)
+def sup_and_tracker(rig: Rig) -> tuple[Supervisor, SilTracker]:
+    return rig.sup, rig.bus.tracker()
 
 
 def plant_theta(segment: int, theta_rad: float, delta_rad: float, kappa_mm: float) -> float:
@@ -54,7 +52,7 @@ def kappa_the_plant_needs(segment: int, theta_rad: float, delta_rad: float) -> f
     return 0.5 * (lo + hi)
 
 
-def read_kappa_ids(port: SilPort, segment: int) -> np.ndarray:
+def read_kappa_ids(sup: Supervisor, segment: int) -> np.ndarray:
     from turbot.calibration.params_io import kappa_names
 
-    return np.array([port.read_param(n) for n in kappa_names(segment)])
+    return np.array([ops.read_param(sup, n) for n in kappa_names(segment)])

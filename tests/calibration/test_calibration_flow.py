@@ -30,7 +30,7 @@ DELTAS_EVAL = [45.0, 135.0, 225.0, 315.0]
 @dataclass
 class Run:
     unit: object
-    port: object
+    sup: object
     before: object
     backlash: session.BacklashOutcome
     kappa: session.KappaOutcome
@@ -41,23 +41,24 @@ class Run:
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> Run:
-    u = cs.homed_unit(seed=5)
-    port, tracker = cs.port_and_tracker(u)
+    rig = cs.homed(seed=5)
+    u = rig.unit
+    sup, tracker = cs.sup_and_tracker(rig)
     tmp = tmp_path_factory.mktemp("calib")
-    before = session.evaluate(port, tracker, (SEG,), THETAS_EVAL, DELTAS_EVAL)[0]
+    before = session.evaluate(sup, tracker, (SEG,), THETAS_EVAL, DELTAS_EVAL)[0]
     bres = session.calibrate_backlash(
-        port, tracker, bl.BacklashConfig(segments=(SEG,)), tmp / "bl.json"
+        sup, tracker, bl.BacklashConfig(segments=(SEG,)), tmp / "bl.json"
     )
     kres = session.calibrate_kappa(
-        port,
+        sup,
         tracker,
         kp.KappaConfig(segments=(SEG,), theta_step_deg=15.0, delta_step_deg=90.0),
         tmp / "kappa.json",
     )
-    after = session.evaluate(port, tracker, (SEG,), THETAS_EVAL, DELTAS_EVAL)[0]
+    after = session.evaluate(sup, tracker, (SEG,), THETAS_EVAL, DELTAS_EVAL)[0]
     zero = np.array([u.measured_mm(j) - u.motor_side_mm(j) for j in range(3 * SEG, 3 * SEG + 3)])
     return Run(
-        u, port, before, bres, kres, after, json.loads((tmp / "kappa.json").read_text()), zero
+        u, sup, before, bres, kres, after, json.loads((tmp / "kappa.json").read_text()), zero
     )
 
 
@@ -82,7 +83,7 @@ def test_lambda_is_the_plants_backlash(run: Run) -> None:
 
 def test_the_compensation_is_written(run: Run) -> None:
     for jf in run.backlash.segments[0].joints:
-        p = params_io.read_backlash(run.port, jf.joint)
+        p = params_io.read_backlash(run.sup, jf.joint)
         assert p.mode == MODE_SMOOTH
         assert p.lambda_pos_mm == pytest.approx(jf.lambda_pos_mm, abs=1e-6)
         assert p.lambda_neg_mm == pytest.approx(jf.lambda_neg_mm, abs=1e-6)
@@ -110,7 +111,7 @@ def test_kappa_is_what_the_plant_needs_at_the_knots(run: Run) -> None:
 def test_the_grid_is_written_saved_and_restorable(run: Run, tmp_path) -> None:
     (res,) = run.kappa.segments
     assert run.kappa.saved and run.kappa.written == 156
-    assert np.allclose(cs.read_kappa_ids(run.port, SEG), res.firmware_mm.reshape(-1), atol=1e-6)
+    assert np.allclose(cs.read_kappa_ids(run.sup, SEG), res.firmware_mm.reshape(-1), atol=1e-6)
     # The backup holds the values from before: the defaults, kappa = r.
     assert len(run.kappa_backup) == 156
     assert np.allclose(list(run.kappa_backup.values()), 1.725, atol=1e-6)
@@ -133,7 +134,7 @@ def test_bending_error_before_and_after(run: Run) -> None:
 def test_restore_puts_the_previous_kappa_back(run: Run, tmp_path) -> None:
     path = tmp_path / "back.json"
     path.write_text(json.dumps(run.kappa_backup))
-    n = session.restore(run.port, path)
+    n = session.restore(run.sup, path)
     assert n == 156
-    assert np.allclose(cs.read_kappa_ids(run.port, SEG), 1.725, atol=1e-6)
-    assert run.port.state() == "READY"
+    assert np.allclose(cs.read_kappa_ids(run.sup, SEG), 1.725, atol=1e-6)
+    assert run.sup.state_name() == "READY"

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from turbot.calibration import params_io
 from turbot.calibration import tracker as tk
-from turbot.calibration.port import SilPort
 from turbot.cli import calibrate_cmd, main
 from turbot.exitcodes import ExitCode
+from turbot.profile import param_by_name
 
 
 def turbot(*argv: str) -> int:
@@ -111,10 +111,11 @@ def test_calibrate_is_a_turbot_command(capsys) -> None:
     assert "calibrate" in capsys.readouterr().out
 
 
-def _all_calibration_params(port: SilPort) -> np.ndarray:
+def _all_calibration_params(unit) -> np.ndarray:
+    """Every kappa and backlash parameter the unit holds (read through the C ABI)."""
     names = [n for s in range(3) for n in params_io.kappa_names(s)]
     names += [n for j in range(9) for n in params_io.backlash_names(j)]
-    return np.array([port.read_param(n) for n in names])
+    return np.array([unit.param(unit.param_index(param_by_name(n).id)) for n in names])
 
 
 @pytest.mark.parametrize(
@@ -143,12 +144,12 @@ def test_garbage_tracker_fails_with_one_line_and_changes_nothing(
 ) -> None:
     """The CLI end to end on the SIL unit, its tracker replaced by a bad one:
     exit code FAILED, one line on stderr naming the reason, and every kappa
-    and backlash parameter read back unchanged afterwards (over CAN frames)."""
+    and backlash parameter unchanged afterwards, the unit parked in READY."""
     seen = {}
 
     def bad_tracker(unit):
         seen["unit"] = unit
-        seen["before"] = _all_calibration_params(SilPort(unit))
+        seen["before"] = _all_calibration_params(unit)
         return make(tk.SilTracker(unit))
 
     monkeypatch.setattr(calibrate_cmd, "SilTracker", bad_tracker)
@@ -158,6 +159,6 @@ def test_garbage_tracker_fails_with_one_line_and_changes_nothing(
     err = captured.err.strip().splitlines()
     assert len(err) == 1, err
     assert err[0].startswith("turbot calibrate: ") and words in err[0]
-    after = _all_calibration_params(SilPort(seen["unit"]))
+    after = _all_calibration_params(seen["unit"])
     assert np.array_equal(after, seen["before"])
-    assert SilPort(seen["unit"]).state() == "READY"  # parked, not faulted
+    assert seen["unit"].state == "READY"  # parked, not faulted

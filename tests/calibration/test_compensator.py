@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import calib_support as cs
 import pytest
+from turbot import operations as ops
 from turbot.calibration import params_io
 from turbot.calibration.compensator import MODE_SIGN, MODE_SMOOTH, BacklashParams, Compensator
 from turbot.profile import joint_profile
@@ -27,21 +28,22 @@ JOINT = 3
     ids=["smooth", "smooth_unequal", "sign"],
 )
 def test_replica_follows_the_firmware(params) -> None:
-    u = cs.homed_unit(seed=6)
-    port, _ = cs.port_and_tracker(u)
-    params_io.write_backlash(port, JOINT, params)
-    port.ensure_enabled()
-    u.heartbeat_period_ticks = 100
+    rig = cs.homed(seed=6)
+    u, sup = rig.unit, rig.sup
+    params_io.write_backlash(sup, JOINT, params)
+    ops.ensure_enabled(sup)
 
     vmax_step_mm = joint_profile(JOINT)["max_speed_mm_s"] * 1e-3  # per 1 ms tick
 
     def jog(target: float, ticks: int, replica: Compensator | None) -> float:
         """Worst |unit - replica| offset once at rest at the end of the jog."""
-        u.send("JOINT_SETPOINT", joint_index=JOINT, target_mm=target, speed_limit_mm_s=0.2)
+        sup.send(
+            "JOINT_SETPOINT", {"joint_index": JOINT, "target_mm": target, "speed_limit_mm_s": 0.2}
+        )
         previous = u.command_mm(JOINT) - u.setpoint_mm(JOINT)
         lo = hi = previous
         for _ in range(ticks):
-            u.step(1, chunk=1)
+            rig.ms(1)
             s, v = u.setpoint_mm(JOINT), u.setpoint_velocity_mm_s(JOINT)
             applied = u.command_mm(JOINT) - s
             assert abs(applied - previous) <= vmax_step_mm * 1.001 + 1e-6
@@ -69,4 +71,5 @@ def test_replica_follows_the_firmware(params) -> None:
     assert worst < 2e-6  # float32 in the unit, float64 here
     assert rep.direction == -1  # the last jog went back...
     assert rep.offset_mm == pytest.approx(-params.lambda_neg_mm, abs=2e-4)  # ...and is taken up
-    assert u.state == "ENABLED"
+    assert u.state == "ENABLED" and not sup.refusals
+    rig.close()

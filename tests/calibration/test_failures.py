@@ -8,6 +8,7 @@ import math
 import calib_support as cs
 import numpy as np
 import pytest
+from turbot import operations as ops
 from turbot.calibration import backlash as bl
 from turbot.calibration import kappa as kp
 from turbot.calibration import params_io, session
@@ -19,21 +20,21 @@ from turbot.profile import joint_profile
 SMALL = kp.KappaConfig(segments=(0,), theta_step_deg=30.0, delta_step_deg=180.0)
 
 
-def all_calibration_params(port) -> np.ndarray:
+def all_calibration_params(sup) -> np.ndarray:
     names = [n for s in range(3) for n in params_io.kappa_names(s)]
     names += [n for j in range(9) for n in params_io.backlash_names(j)]
-    return np.array([port.read_param(n) for n in names])
+    return np.array([ops.read_param(sup, n) for n in names])
 
 
 @pytest.fixture(scope="module")
 def unit():
     # Compensated like a unit whose backlash was identified (the plant's own
     # half-gaps), so Algorithm 2 would converge if the tracker let it.
-    u = cs.homed_unit(seed=2)
-    port, _ = cs.port_and_tracker(u)
+    u = cs.homed(seed=2)
+    sup, _ = cs.sup_and_tracker(u)
     for j in range(9):
         hg = 0.5 * joint_profile(j)["backlash_mm"]
-        params_io.write_backlash(port, j, BacklashParams(MODE_SMOOTH, hg, hg, 300, 300, 300, 300))
+        params_io.write_backlash(sup, j, BacklashParams(MODE_SMOOTH, hg, hg, 300, 300, 300, 300))
     return u
 
 
@@ -49,19 +50,19 @@ def unit():
     ids=["nothing", "nan", "out_of_range", "stale", "frozen"],
 )
 def test_bad_tracker_fails_and_changes_nothing(unit, tmp_path, make, words) -> None:
-    port, truth = cs.port_and_tracker(unit)
-    before = all_calibration_params(port)
+    sup, truth = cs.sup_and_tracker(unit)
+    before = all_calibration_params(sup)
     with pytest.raises(tk.TrackerError) as err:
-        session.calibrate_kappa(port, make(truth), SMALL, tmp_path / "backup.json")
+        session.calibrate_kappa(sup, make(truth), SMALL, tmp_path / "backup.json")
     assert words in str(err.value)
     assert err.value.code == ExitCode.FAILED
-    assert np.array_equal(all_calibration_params(port), before)  # read back over CAN
-    assert port.state() == "READY"  # parked, not faulted
+    assert np.array_equal(all_calibration_params(sup), before)  # read back over CAN
+    assert sup.state_name() == "READY"  # parked, not faulted
 
 
 def test_iteration_cap_names_the_knot_and_changes_nothing(unit, tmp_path) -> None:
-    port, truth = cs.port_and_tracker(unit)
-    before = all_calibration_params(port)
+    sup, truth = cs.sup_and_tracker(unit)
+    before = all_calibration_params(sup)
     cfg = kp.KappaConfig(
         segments=(0,),
         theta_step_deg=30.0,
@@ -71,70 +72,69 @@ def test_iteration_cap_names_the_knot_and_changes_nothing(unit, tmp_path) -> Non
         theta_tol_deg=1e-6,
     )
     with pytest.raises(kp.ConvergenceError) as err:
-        session.calibrate_kappa(port, truth, cfg, tmp_path / "backup.json")
+        session.calibrate_kappa(sup, truth, cfg, tmp_path / "backup.json")
     msg = str(err.value)
     assert "did not converge at segment 1, theta" in msg and "delta 0 deg" in msg
     assert "within 1 iterations" in msg and "nothing written" in msg
     assert err.value.code == ExitCode.FAILED
-    assert np.array_equal(all_calibration_params(port), before)
+    assert np.array_equal(all_calibration_params(sup), before)
 
 
 def test_a_failed_backlash_run_puts_the_old_compensation_back(unit, tmp_path) -> None:
-    port, truth = cs.port_and_tracker(unit)
+    sup, truth = cs.sup_and_tracker(unit)
     old = BacklashParams(MODE_SMOOTH, 0.05, 0.04, 20.0, 20.0, 20.0, 20.0)
     for j in range(3):
-        params_io.write_backlash(port, j, old)
-    before = all_calibration_params(port)
+        params_io.write_backlash(sup, j, old)
+    before = all_calibration_params(sup)
     with pytest.raises(tk.TrackerError, match="not a number"):
         session.calibrate_backlash(
-            port,
+            sup,
             tk.NanTracker(truth, after=300),
             bl.BacklashConfig(segments=(0,)),
             tmp_path / "bl.json",
         )
-    assert np.allclose(all_calibration_params(port), before, atol=1e-6)
+    assert np.allclose(all_calibration_params(sup), before, atol=1e-6)
     for j in range(3):
-        p = params_io.read_backlash(port, j)
+        p = params_io.read_backlash(sup, j)
         assert p.mode == MODE_SMOOTH
         assert (p.lambda_pos_mm, p.lambda_neg_mm) == (pytest.approx(0.05), pytest.approx(0.04))
     hg = 0.5 * joint_profile(0)["backlash_mm"]
     for j in range(3):  # leave the module's unit as the fixture made it
-        params_io.write_backlash(port, j, BacklashParams(MODE_SMOOTH, hg, hg, 300, 300, 300, 300))
+        params_io.write_backlash(sup, j, BacklashParams(MODE_SMOOTH, hg, hg, 300, 300, 300, 300))
 
 
 def test_without_backlash_compensation_the_stroke_runs_out(tmp_path) -> None:
-    u = cs.homed_unit(seed=4)  # defaults: compensation off
-    port, truth = cs.port_and_tracker(u)
-    before = all_calibration_params(port)
+    u = cs.homed(seed=4)  # defaults: compensation off
+    sup, truth = cs.sup_and_tracker(u)
+    before = all_calibration_params(sup)
     with pytest.raises(kp.ConvergenceError) as err:
-        session.calibrate_kappa(port, truth, SMALL, tmp_path / "b.json")
+        session.calibrate_kappa(sup, truth, SMALL, tmp_path / "b.json")
     assert "beyond its 2.30 mm soft limit" in str(err.value)
     assert "Is the backlash compensated" in str(err.value)
-    assert np.array_equal(all_calibration_params(port), before)
+    assert np.array_equal(all_calibration_params(sup), before)
 
 
 def test_out_of_sheath_and_homed_are_checked_first(tmp_path) -> None:
-    from turbot import sil
-    from turbot.calibration.port import SilPort
-    from turbot.calibration.tracker import SilTracker
-
-    u = sil.SilUnit(seed=3)  # not homed
+    rig = cs.Rig(seed=3)  # not homed
+    rig.sup.wait_for_unit(1.0)
+    sup, truth = cs.sup_and_tracker(rig)
     with pytest.raises(UserError, match="PREOP: home it first"):
-        session.calibrate_kappa(SilPort(u), SilTracker(u), SMALL, tmp_path / "b.json")
-    u = sil.SilUnit(seed=3, initial_backbone_mm=[0.0] * 9 + [-10.0])  # inside the sheath
-    assert u.home()
+        session.calibrate_kappa(sup, truth, SMALL, tmp_path / "b.json")
+    rig = cs.Rig(seed=3, initial_backbone_mm=[0.0] * 9 + [-10.0])  # inside the sheath
+    rig.home()
+    sup, truth = cs.sup_and_tracker(rig)
     with pytest.raises(UserError, match="insertion stage is at -10") as err:
-        session.calibrate_kappa(SilPort(u), SilTracker(u), SMALL, tmp_path / "b.json")
+        session.calibrate_kappa(sup, truth, SMALL, tmp_path / "b.json")
     assert err.value.code == ExitCode.USAGE
 
 
 def test_sign_model_steps_are_refused_before_moving(unit, tmp_path) -> None:
-    port, truth = cs.port_and_tracker(unit)
-    params_io.write_backlash(port, 4, BacklashParams(1, 0.3, 0.3))
+    sup, truth = cs.sup_and_tracker(unit)
+    params_io.write_backlash(sup, 4, BacklashParams(1, 0.3, 0.3))
     try:
         with pytest.raises(UserError, match="q22 uses the sign backlash model"):
-            session.calibrate_kappa(port, truth, SMALL, tmp_path / "b.json")
+            session.calibrate_kappa(sup, truth, SMALL, tmp_path / "b.json")
     finally:
         hg = 0.5 * joint_profile(4)["backlash_mm"]
-        params_io.write_backlash(port, 4, BacklashParams(MODE_SMOOTH, hg, hg, 300, 300, 300, 300))
-    assert math.isfinite(port.read_param("kappa[0][0]"))
+        params_io.write_backlash(sup, 4, BacklashParams(MODE_SMOOTH, hg, hg, 300, 300, 300, 300))
+    assert math.isfinite(ops.read_param(sup, "kappa[0][0]"))

@@ -19,12 +19,12 @@ import calib_support as cs
 import can
 import numpy as np
 import pytest
+from turbot import operations as ops
 from turbot.calibration import kappa as kp
 from turbot.calibration import params_io, session
 from turbot.calibration import tracker as tk
 from turbot.calibration.compensator import MODE_SMOOTH
 from turbot.calibration.motion import MotionLimits
-from turbot.calibration.port import SupervisorPort
 from turbot.profile import joint_profile, param_by_name
 from turbot.supervisor import NodeState, Supervisor
 
@@ -77,7 +77,8 @@ def compensated_unit():
     ABI, not CAN: the live host must be the first to send commands, as a
     freshly started host would be: the unit keeps each command stream's
     counter and a second host's restart from 0 would read as stale)."""
-    u = cs.homed_unit(seed=8)
+    rig = cs.homed(seed=8)
+    u = rig.unit
     for j in range(9):
         hg = 0.5 * joint_profile(j)["backlash_mm"]
         for fam, v in (
@@ -93,23 +94,25 @@ def compensated_unit():
                 assert (
                     u.write_param(u.param_index(param_by_name(f"{fam}[{j}]").id), hg * k / 20) == 0
                 )
-            u.step(12)
+            rig.ms(12)
     assert u.state == "READY", u.faults()
-    port, tracker = cs.port_and_tracker(u)
-    return u, port, tracker
+    sup, tracker = cs.sup_and_tracker(rig)
+    return rig, sup, tracker
 
 
 @pytest.fixture(scope="module")
 def lockstep(tmp_path_factory):
-    _u, port, tracker = compensated_unit()
+    _rig, sup, tracker = compensated_unit()
     res = session.calibrate_kappa(
-        port, tracker, CFG, tmp_path_factory.mktemp("ls") / "b.json", limits=FAST
+        sup, tracker, CFG, tmp_path_factory.mktemp("ls") / "b.json", limits=FAST
     )
     return res
 
 
 def test_live_calibration_matches_the_lockstep_one(lockstep, tmp_path) -> None:
-    u, _port, _tr = compensated_unit()
+    rig, _sup, _tr = compensated_unit()
+    rig.close()  # the live host below is the unit's only host from here on
+    u = rig.unit
     channel = f"k2-{uuid.uuid4().hex[:8]}"
     # This machine is shared: a real-time host can stall for tens of ms. The
     # watchdogs are not what is tested here, so give them room.
@@ -125,17 +128,16 @@ def test_live_calibration_matches_the_lockstep_one(lockstep, tmp_path) -> None:
             sup.start()
             sup.wait_for_unit(2.0)
             sup.wait_state([NodeState.READY], 2.0)
-            port = SupervisorPort(sup)
             t0 = time.monotonic()
             try:
                 res = session.calibrate_kappa(
-                    port, tracker, CFG, tmp_path / "backup.json", limits=FAST
+                    sup, tracker, CFG, tmp_path / "backup.json", limits=FAST
                 )
             except Exception:
                 print("live unit faults:", [f.words() for f in sup.faults], "lag", live.late_ms_max)
                 raise
             wall = time.monotonic() - t0
-            written = np.array([port.read_param(n) for n in params_io.kappa_names(1)])
+            written = np.array([ops.read_param(sup, n) for n in params_io.kappa_names(1)])
         finally:
             sup.close()
             host_bus.shutdown()

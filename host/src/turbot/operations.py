@@ -14,8 +14,8 @@ from collections.abc import Callable, Iterator, Sequence
 import numpy as np
 
 from turbot.exitcodes import ExitCode, UserError
-from turbot.profile import JOINT_COUNT
-from turbot.supervisor import NodeState, SetpointStreamer, Supervisor, UnitFault
+from turbot.profile import JOINT_COUNT, param_by_name
+from turbot.supervisor import NodeState, Refused, SetpointStreamer, Supervisor, UnitFault
 from turbot.trajectories import Trajectory
 
 
@@ -271,3 +271,111 @@ def silent_unit_message(sup: Supervisor, during: str, faults: list) -> str:
     if frame_id < sup.codec.message("CONFIG_SETPOINT_SEG1").frame_id:
         message += ", above the setpoints' priority: the setpoints are starved"
     return message
+
+
+# --- what the calibration asks of a unit --------------------------------------------
+
+# Called after every streamed period with the period's index; returning True
+# ends the stream early.
+PeriodHook = Callable[[int], bool | None]
+
+
+def raise_if_faulted(sup: Supervisor) -> None:
+    if sup.status.state in (NodeState.FAULT, NodeState.ESTOP):
+        active = [f.words() for f in sup.faults if f.active]
+        raise UnitFault(f"the unit faulted: {'; '.join(active) or sup.state_name()}")
+
+
+def read_param(sup: Supervisor, name: str) -> float:
+    """A parameter by its name (protocol/parameters.toml); the unit's value."""
+    return sup.param("READ", param_by_name(name).id)
+
+
+def write_param(sup: Supervisor, name: str, value: float) -> float:
+    """Write a parameter by name; returns the value the unit now holds."""
+    return sup.param("WRITE", param_by_name(name).id, value)
+
+
+def save_params(sup: Supervisor) -> None:
+    sup.param("SAVE", 0, timeout_s=2.0)
+
+
+def ensure_ready(sup: Supervisor) -> None:
+    """READY (holding, parameters writable): STOP from ENABLED; UnitFault otherwise."""
+    raise_if_faulted(sup)
+    if sup.status.state == NodeState.READY:
+        return
+    if sup.status.state != NodeState.ENABLED:
+        raise UnitFault(f"the unit is {sup.state_name()}: home it first (READY needed)")
+    hold(sup)
+
+
+def ensure_enabled(sup: Supervisor) -> None:
+    """ENABLED, from READY; UnitFault when the unit is neither."""
+    raise_if_faulted(sup)
+    if sup.status.state == NodeState.ENABLED:
+        return
+    if sup.status.state != NodeState.READY:
+        raise UnitFault(f"the unit is {sup.state_name()}: home it first (READY needed)")
+    sup.host_state = 1
+    enable(sup)
+
+
+def wait(sup: Supervisor, seconds: float) -> None:
+    """Let time pass without streaming (READY: the unit holds by itself)."""
+    sup.clock.sleep(seconds)
+    raise_if_faulted(sup)
+
+
+def joint_positions_mm(sup: Supervisor) -> np.ndarray:
+    """The latest JOINT_STATUS position of every joint."""
+    return np.array(sup.telemetry.latest_position_mm, dtype=float)
+
+
+def stream_setpoints(
+    sup: Supervisor,
+    setpoints: Sequence[np.ndarray],
+    period_s: float,
+    hook: PeriodHook | None = None,
+) -> int:
+    """Stream one configuration group per period on absolute deadlines; returns
+    the groups sent. ``hook(k)`` runs for every period index k, also for ones
+    a late deadline skipped (a measurement window keeps its length). Raises
+    Refused on a refused group and UnitFault when the unit leaves ENABLED."""
+    if not setpoints:
+        return 0
+    streamer = SetpointStreamer(sup, rate_hz=1.0 / period_s)
+    refusals_before = len(sup.refusals)
+    state = {"k": -1, "stop": False}
+    n = len(setpoints)
+
+    def source(t: float) -> Sequence[float] | None:
+        k = min(round(t / period_s), n)
+        while state["k"] + 1 < k and not state["stop"]:
+            state["k"] += 1
+            if hook is not None and hook(state["k"]):
+                state["stop"] = True
+        if state["stop"] or k >= n:
+            return None
+        return [float(v) for v in setpoints[k]]
+
+    def should_stop() -> bool:
+        return (
+            state["stop"]
+            or len(sup.refusals) > refusals_before
+            or sup.status.state != NodeState.ENABLED
+        )
+
+    streamer.run(source, should_stop=should_stop)
+    if len(sup.refusals) > refusals_before:
+        r = sup.refusals[refusals_before]
+        raise Refused("configuration setpoint", int(r["result"]), int(r.get("detail", 255)))
+    raise_if_faulted(sup)
+    if sup.status.state != NodeState.ENABLED:
+        raise UnitFault(f"the unit left ENABLED while streaming ({sup.state_name()})")
+    if hook is not None and not state["stop"]:
+        while state["k"] + 1 < n:
+            state["k"] += 1
+            if hook(state["k"]):
+                break
+    return streamer.stats.sent

@@ -22,13 +22,15 @@ Bus arguments (``--bus-arg KEY=VALUE`` on the command line): ``seed``,
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 import can
 
 from turbot import sil
+from turbot.supervisor import Supervisor
 
 TICK_S = sil.TICK_S
 
@@ -184,3 +186,16 @@ class SilBus(can.BusABC):
         from turbot.calibration.tracker import SilTracker
 
         return SilTracker(self.unit)
+
+
+@contextlib.contextmanager
+def supervised(session_id: int = 1, **bus_args: Any) -> Iterator[tuple[Supervisor, SilBus]]:
+    """A started Supervisor on a new SIL bus (its unit heard once), closed after."""
+    bus = SilBus(**bus_args)
+    sup = Supervisor(bus, session_id=session_id).start()
+    try:
+        sup.wait_for_unit(1.0)
+        yield sup, bus
+    finally:
+        sup.close()
+        bus.shutdown()

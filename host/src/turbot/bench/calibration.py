@@ -49,22 +49,22 @@ from pathlib import Path
 
 import numpy as np
 
-from turbot import sil
+from turbot import operations
 from turbot.calibration import backlash as bl
 from turbot.calibration import evaluate as ev
 from turbot.calibration import kappa as kp
 from turbot.calibration import params_io, plots, session
-from turbot.calibration.port import SilPort
-from turbot.calibration.tracker import SilTracker
 from turbot.profile import joint_limits_mm, joint_profile
+from turbot.sil_bus import SilBus, supervised
+from turbot.supervisor import Supervisor
 
 SEED_DELTAS_DEG = plots.SEED_DELTAS_DEG
 SWEEP_THETAS_DEG = np.arange(30.0, 90.0 + 1e-9, 5.0)  # seed 5.2.1.2: 5 deg increments
 
 
-def _sweeps(port, tracker) -> list[ev.SegmentErrors]:
+def _sweeps(sup, tracker) -> list[ev.SegmentErrors]:
     return [
-        session.evaluate(port, tracker, (s,), SWEEP_THETAS_DEG, [SEED_DELTAS_DEG[s]])[0]
+        session.evaluate(sup, tracker, (s,), SWEEP_THETAS_DEG, [SEED_DELTAS_DEG[s]])[0]
         for s in range(3)
     ]
 
@@ -73,26 +73,29 @@ def run(out_dir: str = "out/bench") -> dict[str, float]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    unit = sil.SilUnit(seed=1, initial_backbone_mm=[0.0] * 9 + [5.0])
-    if not unit.home():
-        raise RuntimeError(f"SIL homing failed: {unit.faults()}")
-    port, tracker = SilPort(unit), SilTracker(unit)
+    with supervised(seed=1, initial_backbone_mm=[0.0] * 9 + [5.0]) as (sup, bus):
+        operations.home_all(sup)
+        return _run(out, t0, sup, bus)
+
+
+def _run(out: Path, t0: float, sup: Supervisor, bus: SilBus) -> dict[str, float]:
+    unit, tracker = bus.unit, bus.tracker()
     thetas, deltas = ev.offset_grid(5.0, 30.0)
     segments = (0, 1, 2)
 
-    before = session.evaluate(port, tracker, segments, thetas, deltas)
-    sweep_before = _sweeps(port, tracker)
+    before = session.evaluate(sup, tracker, segments, thetas, deltas)
+    sweep_before = _sweeps(sup, tracker)
     print(f"  before measured ({time.monotonic() - t0:.0f} s)", flush=True)
     bres = session.calibrate_backlash(
-        port, tracker, bl.BacklashConfig(segments=segments), out / "calib_backlash_backup.json"
+        sup, tracker, bl.BacklashConfig(segments=segments), out / "calib_backlash_backup.json"
     )
     print(f"  backlash identified ({time.monotonic() - t0:.0f} s)", flush=True)
     kres = session.calibrate_kappa(
-        port, tracker, kp.KappaConfig(segments=segments), out / "calib_kappa_backup.json"
+        sup, tracker, kp.KappaConfig(segments=segments), out / "calib_kappa_backup.json"
     )
     print(f"  kappa calibrated ({time.monotonic() - t0:.0f} s)", flush=True)
-    after = session.evaluate(port, tracker, segments, thetas, deltas)
-    sweep_after = _sweeps(port, tracker)
+    after = session.evaluate(sup, tracker, segments, thetas, deltas)
+    sweep_after = _sweeps(sup, tracker)
 
     fig: dict[str, float] = {}
     for s in segments:

@@ -2,8 +2,9 @@
 
 - :mod:`~turbot.calibration.tracker`: what measures the true bend (SIL truth,
   a UDP tracker stream, test doubles) and the checks every reading passes.
-- :mod:`~turbot.calibration.port`: the unit over its CAN protocol, lockstep SIL
-  or live through the supervisor (one algorithm, two backends).
+- The unit is a :class:`~turbot.supervisor.Supervisor` on any python-can bus (a
+  live unit, or the lockstep SIL bus :mod:`turbot.sil_bus`, whose plant truth is
+  the tracker); :mod:`turbot.operations` has what the procedures ask of it.
 - :mod:`~turbot.calibration.grid`, :mod:`~turbot.calibration.jointmap`,
   :mod:`~turbot.calibration.compensator`: the firmware's kappa spline, joint
   map and backlash compensation, replicated for planning and pre-warping.

@@ -126,24 +126,22 @@ def collect(motion: Motion, segment: int, cfg: BacklashConfig) -> Samples:
                 target = motion.segment_target(
                     segment, HALF_PI - amp, math.remainder(side, 2 * math.pi)
                 )
-                start = motion.port.joint_positions_mm()[joints]
+                start = motion.joint_positions_mm()[joints]
                 s_from = unit_joints(motion.grids, motion.psi)[joints]
                 s_to = unit_joints(motion.grids, target)[joints]
                 path = motion.plan(target)
                 fitted = n > 0
 
                 def hook(_k: int, fitted: bool = fitted, stroke: int = k_stroke) -> None:
-                    psi = validate(
-                        motion.tracker.read(), motion.port.now_s(), motion.limits.tracker
-                    )
+                    psi = validate(motion.tracker.read(), motion.now_s(), motion.limits.tracker)
                     if not fitted:
                         return
                     th, de = psi[2 * segment], psi[2 * segment + 1]
-                    rows_s.append(motion.port.joint_positions_mm()[joints])
+                    rows_s.append(motion.joint_positions_mm()[joints])
                     rows_y.append(r * np.cos(de + BACKBONE_ANGLES) * (th - HALF_PI))
                     rows_k.append(stroke)
 
-                motion.port.stream(path, hook)
+                motion.stream(path, hook)
                 m = motion.measure()
                 detector.check(
                     segment,

@@ -24,13 +24,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from turbot import operations as ops
 from turbot.calibration.compensator import MODE_OFF, MODE_SIGN, BacklashParams, Compensator
 from turbot.calibration.grid import KappaGrid
 from turbot.calibration.jointmap import HALF_PI, unit_joints, unit_joints_many
-from turbot.calibration.port import UnitPort
 from turbot.calibration.tracker import Limits, Tracker, bend_vector, validate
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import JOINT_COUNT, JOINT_NAMES, joint_profile
+from turbot.supervisor import Supervisor
+
+STREAM_PERIOD_S = 0.004  # 250 Hz, the profile's default host stream rate
 
 # The unit slews a sign-model step (firmware/core/backlash.h, BacklashSlew: up
 # to the joint's whole speed limit at a reversal), so it no longer trips
@@ -93,14 +96,16 @@ class Motion:
 
     def __init__(
         self,
-        port: UnitPort,
+        sup: Supervisor,
         tracker: Tracker,
         grids: list[KappaGrid],
         backlash: list[BacklashParams],
         q_ins_mm: float,
         limits: MotionLimits | None = None,
+        period_s: float = STREAM_PERIOD_S,
     ) -> None:
-        self.port = port
+        self.sup = sup
+        self.period_s = period_s
         self.tracker = tracker
         self.grids = grids
         self.backlash = backlash
@@ -126,6 +131,16 @@ class Motion:
                     "model (turbot calibrate backlash --mode smooth) or set backlash_mode 0",
                     ExitCode.USAGE,
                 )
+
+    # --- the unit, through the supervisor ---
+    def now_s(self) -> float:
+        return self.sup.clock.now()
+
+    def joint_positions_mm(self) -> np.ndarray:
+        return ops.joint_positions_mm(self.sup)
+
+    def stream(self, setpoints: list[np.ndarray], hook: ops.PeriodHook | None = None) -> int:
+        return ops.stream_setpoints(self.sup, setpoints, self.period_s, hook)
 
     def forget_history(self, joint: int) -> None:
         """The unit's compensator state is unknown (its parameters changed at rest):
@@ -181,7 +196,7 @@ class Motion:
         rest to rest.
         """
         lim = self.limits
-        dt = self.port.period_s
+        dt = self.period_s
         b0, b1 = bends_from_psi(self.psi), bends_from_psi(target)
         s0, s1 = self._joints(self.psi), self._joints(target)
         travel = float(np.max(np.abs(s1[:9] - s0[:9])))
@@ -279,7 +294,7 @@ class Motion:
     def move_to(self, target: np.ndarray, hook=None) -> list[np.ndarray]:
         """Stream the planned path; returns the setpoints (hook(k) after each period)."""
         path = self.plan(np.asarray(target, dtype=float))
-        self.port.stream(path, hook)
+        self.stream(path, hook)
         if path:
             # The unit lags a stream by its interpolation period and its
             # shaper: hold until it is there, or a STOP right after would stop
@@ -288,28 +303,28 @@ class Motion:
         return path
 
     def hold(self, seconds: float, hook=None) -> None:
-        n = max(1, round(seconds / self.port.period_s))
-        self.port.stream([self.psi] * n, hook)
+        n = max(1, round(seconds / self.period_s))
+        self.stream([self.psi] * n, hook)
 
     def measure(self) -> Measurement:
         """Hold, let the joints settle, then average the tracker (every sample validated)."""
         lim = self.limits
         self.hold(lim.settle_s)
-        n = max(1, round(lim.average_s / self.port.period_s))
+        n = max(1, round(lim.average_s / self.period_s))
         bends = np.zeros((3, 2))
         joints = np.zeros(JOINT_COUNT)
         count = {"n": 0}
 
         def sample(_k: int) -> None:
-            psi = validate(self.tracker.read(), self.port.now_s(), lim.tracker)
+            psi = validate(self.tracker.read(), self.now_s(), lim.tracker)
             for s in range(3):
                 bends[s] += bend_vector(psi[2 * s], psi[2 * s + 1])
-            joints[:] += self.port.joint_positions_mm()
+            joints[:] += self.joint_positions_mm()
             count["n"] += 1
 
-        self.port.stream([self.psi] * n, sample)
+        self.stream([self.psi] * n, sample)
         m = psi_from_bends(bends / count["n"], 0.0)[:6]
-        return Measurement(self.port.now_s(), m, joints / count["n"], self.psi.copy())
+        return Measurement(self.now_s(), m, joints / count["n"], self.psi.copy())
 
     # ------------------------------------------------------------ helpers --
     def segment_target(self, segment: int, theta_rad: float, delta_rad: float) -> np.ndarray:

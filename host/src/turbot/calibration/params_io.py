@@ -23,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from turbot import operations as ops
 from turbot.calibration.compensator import MODE_OFF, PARAM_FAMILIES, BacklashParams
 from turbot.calibration.grid import KappaGrid, layout
-from turbot.calibration.port import UnitPort
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import param_by_name
+from turbot.supervisor import Supervisor
 
 RAMP_STEP_MM = 0.02  # a 20 um step is over within 3 ms on any drive
 RAMP_PACE_S = 0.012  # -> about 1.7 mm/s, a third of the slowest drive's max speed
@@ -41,12 +42,12 @@ def backlash_names(joint: int) -> list[str]:
     return [f"{family}[{joint}]" for family in PARAM_FAMILIES]
 
 
-def read_grid(port: UnitPort, segment: int) -> KappaGrid:
-    return KappaGrid(np.array([port.read_param(n) for n in kappa_names(segment)]))
+def read_grid(sup: Supervisor, segment: int) -> KappaGrid:
+    return KappaGrid(np.array([ops.read_param(sup, n) for n in kappa_names(segment)]))
 
 
-def read_backlash(port: UnitPort, joint: int) -> BacklashParams:
-    return BacklashParams.from_values([port.read_param(n) for n in backlash_names(joint)])
+def read_backlash(sup: Supervisor, joint: int) -> BacklashParams:
+    return BacklashParams.from_values([ops.read_param(sup, n) for n in backlash_names(joint)])
 
 
 def check_values(values: Mapping[str, float], where: str = "") -> None:
@@ -58,54 +59,54 @@ def check_values(values: Mapping[str, float], where: str = "") -> None:
             raise UserError(f"{where}{exc.args[0]}", ExitCode.USAGE) from None
 
 
-def write_checked(port: UnitPort, name: str, value: float) -> None:
-    got = port.write_param(name, float(value))
+def write_checked(sup: Supervisor, name: str, value: float) -> None:
+    got = ops.write_param(sup, name, float(value))
     if not math.isclose(got, float(value), rel_tol=1e-6, abs_tol=1e-7):
         raise UserError(f"{name}: wrote {value:.7g}, the unit holds {got:.7g}", ExitCode.FAILED)
 
 
-def write_kappa(port: UnitPort, segment: int, values_mm: np.ndarray) -> None:
-    port.ensure_ready()
+def write_kappa(sup: Supervisor, segment: int, values_mm: np.ndarray) -> None:
+    ops.ensure_ready(sup)
     for name, v in zip(kappa_names(segment), np.asarray(values_mm).reshape(-1), strict=True):
-        write_checked(port, name, float(v))
+        write_checked(sup, name, float(v))
 
 
-def _ramp(port: UnitPort, name: str, start: float, end: float) -> None:
+def _ramp(sup: Supervisor, name: str, start: float, end: float) -> None:
     n = max(1, math.ceil(abs(end - start) / RAMP_STEP_MM))
     for k in range(1, n + 1):
-        write_checked(port, name, start + (end - start) * k / n)
-        port.wait(RAMP_PACE_S)
+        write_checked(sup, name, start + (end - start) * k / n)
+        ops.wait(sup, RAMP_PACE_S)
 
 
-def write_backlash(port: UnitPort, joint: int, new: BacklashParams) -> None:
+def write_backlash(sup: Supervisor, joint: int, new: BacklashParams) -> None:
     """Change one joint's compensation without a step of its command (see module doc).
 
     In READY: the unit holds by itself while the ramps are paced.
     """
-    port.ensure_ready()
-    old = read_backlash(port, joint)
+    ops.ensure_ready(sup)
+    old = read_backlash(sup, joint)
     names = dict(zip(PARAM_FAMILIES, backlash_names(joint), strict=True))
     check_values(dict(zip(names.values(), new.values(), strict=True)))
     if old.mode != MODE_OFF:
-        _ramp(port, names["backlash_lambda_pos_mm"], old.lambda_pos_mm, 0.0)
-        _ramp(port, names["backlash_lambda_neg_mm"], old.lambda_neg_mm, 0.0)
+        _ramp(sup, names["backlash_lambda_pos_mm"], old.lambda_pos_mm, 0.0)
+        _ramp(sup, names["backlash_lambda_neg_mm"], old.lambda_neg_mm, 0.0)
     else:
-        write_checked(port, names["backlash_lambda_pos_mm"], 0.0)
-        write_checked(port, names["backlash_lambda_neg_mm"], 0.0)
+        write_checked(sup, names["backlash_lambda_pos_mm"], 0.0)
+        write_checked(sup, names["backlash_lambda_neg_mm"], 0.0)
     for fam in ("backlash_a1_per_mm", "backlash_a2_per_mm", "backlash_a3_per_mm"):
-        write_checked(port, names[fam], getattr(new, fam.removeprefix("backlash_")))
-    write_checked(port, names["backlash_a4_per_mm"], new.a4_per_mm)
-    write_checked(port, names["backlash_mode"], float(new.mode))
+        write_checked(sup, names[fam], getattr(new, fam.removeprefix("backlash_")))
+    write_checked(sup, names["backlash_a4_per_mm"], new.a4_per_mm)
+    write_checked(sup, names["backlash_mode"], float(new.mode))
     if new.mode != MODE_OFF:
-        _ramp(port, names["backlash_lambda_pos_mm"], 0.0, new.lambda_pos_mm)
-        _ramp(port, names["backlash_lambda_neg_mm"], 0.0, new.lambda_neg_mm)
+        _ramp(sup, names["backlash_lambda_pos_mm"], 0.0, new.lambda_pos_mm)
+        _ramp(sup, names["backlash_lambda_neg_mm"], 0.0, new.lambda_neg_mm)
     else:
-        write_checked(port, names["backlash_lambda_pos_mm"], new.lambda_pos_mm)
-        write_checked(port, names["backlash_lambda_neg_mm"], new.lambda_neg_mm)
+        write_checked(sup, names["backlash_lambda_pos_mm"], new.lambda_pos_mm)
+        write_checked(sup, names["backlash_lambda_neg_mm"], new.lambda_neg_mm)
 
 
-def read_values(port: UnitPort, names: Iterable[str]) -> dict[str, float]:
-    return {n: port.read_param(n) for n in names}
+def read_values(sup: Supervisor, names: Iterable[str]) -> dict[str, float]:
+    return {n: ops.read_param(sup, n) for n in names}
 
 
 def save_backup(path: str | Path, values: Mapping[str, float]) -> None:
@@ -133,7 +134,7 @@ def load_backup(path: str | Path) -> dict[str, float]:
     return values
 
 
-def restore(port: UnitPort, values: Mapping[str, float], save: bool = True) -> int:
+def restore(sup: Supervisor, values: Mapping[str, float], save: bool = True) -> int:
     """Write a backup back (kappa in READY, backlash without steps), then SAVE."""
     check_values(values)
     joints: dict[int, dict[str, float]] = {}
@@ -145,14 +146,14 @@ def restore(port: UnitPort, values: Mapping[str, float], save: bool = True) -> i
         else:
             plain[name] = v
     if any(n.startswith("kappa[") for n in plain):
-        port.ensure_ready()
+        ops.ensure_ready(sup)
     for name, v in plain.items():
-        write_checked(port, name, v)
+        write_checked(sup, name, v)
     for j, fams in sorted(joints.items()):
-        old = read_backlash(port, j).values()
+        old = read_backlash(sup, j).values()
         merged = [fams.get(f, old[i]) for i, f in enumerate(PARAM_FAMILIES)]
-        write_backlash(port, j, BacklashParams.from_values(merged))
+        write_backlash(sup, j, BacklashParams.from_values(merged))
     if save:
-        port.ensure_ready()
-        port.save_params()
+        ops.ensure_ready(sup)
+        ops.save_params(sup)
     return len(values)

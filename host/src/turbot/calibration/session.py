@@ -1,4 +1,4 @@
-"""The calibration procedures end to end, on any unit port and tracker.
+"""The calibration procedures end to end, on a supervised unit (any bus) and a tracker.
 
 Each procedure: checks the unit (homed, READY or ENABLED, the robot out of the
 sheath), backs up the parameters it may change *before* changing anything,
@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from turbot import operations as ops
 from turbot.calibration import backlash as bl
 from turbot.calibration import evaluate as ev
 from turbot.calibration import kappa as kp
@@ -24,26 +25,25 @@ from turbot.calibration import params_io
 from turbot.calibration.compensator import MODE_OFF, BacklashParams
 from turbot.calibration.jointmap import HALF_PI
 from turbot.calibration.motion import Motion, MotionLimits
-from turbot.calibration.port import UnitPort
 from turbot.calibration.tracker import Tracker, validate
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import INSERTION_JOINT
-from turbot.supervisor import UnitFault
+from turbot.supervisor import Supervisor, UnitFault
 
 Progress = Callable[[float, str], None]
 
 
-def open_motion(port: UnitPort, tracker: Tracker, limits: MotionLimits | None = None) -> Motion:
+def open_motion(sup: Supervisor, tracker: Tracker, limits: MotionLimits | None = None) -> Motion:
     """Read what the planner needs from the unit and check it can be calibrated."""
-    state = port.state()
+    state = sup.state_name()
     if state not in ("READY", "ENABLED"):
         raise UnitFault(f"the unit is {state}: home it first (`turbot home`)")
     # Reading ~500 parameters takes longer than the setpoint watchdog: READY
     # holds by itself.
-    port.ensure_ready()
-    grids = [params_io.read_grid(port, s) for s in range(3)]
-    backlash = [params_io.read_backlash(port, j) for j in range(10)]
-    q_ins = float(port.joint_positions_mm()[INSERTION_JOINT])
+    ops.ensure_ready(sup)
+    grids = [params_io.read_grid(sup, s) for s in range(3)]
+    backlash = [params_io.read_backlash(sup, j) for j in range(10)]
+    q_ins = float(ops.joint_positions_mm(sup)[INSERTION_JOINT])
     if not math.isfinite(q_ins) or q_ins < 0.0:
         raise UserError(
             f"the insertion stage is at {q_ins:.3f} mm: calibrate with every segment out of "
@@ -52,8 +52,8 @@ def open_motion(port: UnitPort, tracker: Tracker, limits: MotionLimits | None = 
         )
     lim = limits or MotionLimits()
     # The tracker must be there before anything moves.
-    validate(tracker.read(), port.now_s(), lim.tracker)
-    motion = Motion(port, tracker, grids, backlash, q_ins, lim)
+    validate(tracker.read(), sup.clock.now(), lim.tracker)
+    motion = Motion(sup, tracker, grids, backlash, q_ins, lim)
     return motion
 
 
@@ -71,11 +71,11 @@ def _park(motion: Motion) -> None:
     with its slack taken up (so every compensation transition is over before
     parameters are put back), then READY."""
     with contextlib.suppress(Exception):
-        if motion.port.state() == "ENABLED":
+        if motion.sup.state_name() == "ENABLED":
             for s in range(3):
                 motion.straighten(s)
     with contextlib.suppress(Exception):
-        motion.port.ensure_ready()
+        ops.ensure_ready(motion.sup)
 
 
 # ----------------------------------------------------------------------- kappa --
@@ -90,7 +90,7 @@ class KappaOutcome:
 
 
 def calibrate_kappa(
-    port: UnitPort,
+    sup: Supervisor,
     tracker: Tracker,
     cfg: kp.KappaConfig,
     backup_path: str | Path,
@@ -98,12 +98,12 @@ def calibrate_kappa(
     limits: MotionLimits | None = None,
     save: bool = True,
 ) -> KappaOutcome:
-    motion = open_motion(port, tracker, limits)
+    motion = open_motion(sup, tracker, limits)
     names = [n for s in cfg.segments for n in params_io.kappa_names(s)]
-    backup = params_io.read_values(port, names)
+    backup = params_io.read_values(sup, names)
     params_io.save_backup(backup_path, backup)
     try:
-        port.ensure_enabled()
+        ops.ensure_enabled(sup)
         for s in _coupled(cfg.segments):
             motion.straighten(s)
         results = kp.run(motion, cfg, progress)
@@ -113,18 +113,18 @@ def calibrate_kappa(
     except BaseException:
         _park(motion)
         raise
-    port.ensure_ready()
+    ops.ensure_ready(sup)
     written = 0
     try:
         for r in results:
-            params_io.write_kappa(port, r.segment, r.firmware_mm)
+            params_io.write_kappa(sup, r.segment, r.firmware_mm)
             written += r.firmware_mm.size
         if save:
-            port.save_params()
+            ops.save_params(sup)
     except BaseException:
         # A write that fails half-way must not leave a mixed grid in force.
         with contextlib.suppress(Exception):
-            params_io.restore(port, backup, save=False)
+            params_io.restore(sup, backup, save=False)
         raise
     return KappaOutcome(results, Path(backup_path), written, save)
 
@@ -145,7 +145,7 @@ class BacklashOutcome:
 
 
 def calibrate_backlash(
-    port: UnitPort,
+    sup: Supervisor,
     tracker: Tracker,
     cfg: bl.BacklashConfig,
     backup_path: str | Path,
@@ -153,10 +153,10 @@ def calibrate_backlash(
     limits: MotionLimits | None = None,
     save: bool = False,
 ) -> BacklashOutcome:
-    motion = open_motion(port, tracker, limits)
+    motion = open_motion(sup, tracker, limits)
     joints = [j for s in cfg.segments for j in range(3 * s, 3 * s + 3)]
     old = {j: motion.backlash[j] for j in joints}
-    backup = params_io.read_values(port, [n for j in joints for n in params_io.backlash_names(j)])
+    backup = params_io.read_values(sup, [n for j in joints for n in params_io.backlash_names(j)])
     params_io.save_backup(backup_path, backup)
     changed = False
     fits: list[bl.SegmentFit] = []
@@ -167,39 +167,39 @@ def calibrate_backlash(
         # be straight (its slack taken up by its compensation) while segment 3
         # is measured.
         for n, seg in enumerate(cfg.segments):
-            port.ensure_ready()
+            ops.ensure_ready(sup)
             for j in range(3 * seg, 3 * seg + 3):
                 if motion.backlash[j].mode != MODE_OFF:
                     changed = True
-                    params_io.write_backlash(port, j, replace(motion.backlash[j], mode=MODE_OFF))
-                    motion.backlash[j] = params_io.read_backlash(port, j)
-            port.ensure_enabled()
+                    params_io.write_backlash(sup, j, replace(motion.backlash[j], mode=MODE_OFF))
+                    motion.backlash[j] = params_io.read_backlash(sup, j)
+            ops.ensure_enabled(sup)
             if progress is not None:
                 progress(n / len(cfg.segments), f"segment {seg + 1}: reversals")
             f = bl.identify(motion, seg, cfg)
             fits.append(f)
-            port.ensure_ready()
+            ops.ensure_ready(sup)
             for jf in f.joints:
                 p = jf.params(cfg.mode)
                 changed = True
-                params_io.write_backlash(port, jf.joint, p)
+                params_io.write_backlash(sup, jf.joint, p)
                 motion.backlash[jf.joint] = p
                 written[jf.joint] = p
                 motion.forget_history(jf.joint)
-            port.ensure_enabled()
+            ops.ensure_enabled(sup)
             motion.straighten(seg)
         if progress is not None:
             progress(1.0, "done")
-        port.ensure_ready()
+        ops.ensure_ready(sup)
         if save:
-            port.save_params()
+            ops.save_params(sup)
     except BaseException:
         _park(motion)
         if changed:
             with contextlib.suppress(Exception):
-                port.ensure_ready()
+                ops.ensure_ready(sup)
                 for j in joints:
-                    params_io.write_backlash(port, j, old[j])
+                    params_io.write_backlash(sup, j, old[j])
         raise
     return BacklashOutcome(fits, written, Path(backup_path), save)
 
@@ -208,7 +208,7 @@ def calibrate_backlash(
 
 
 def evaluate(
-    port: UnitPort,
+    sup: Supervisor,
     tracker: Tracker,
     segments: Sequence[int],
     thetas_deg: Sequence[float],
@@ -216,9 +216,9 @@ def evaluate(
     progress: Progress | None = None,
     limits: MotionLimits | None = None,
 ) -> list[ev.SegmentErrors]:
-    motion = open_motion(port, tracker, limits)
+    motion = open_motion(sup, tracker, limits)
     try:
-        port.ensure_enabled()
+        ops.ensure_enabled(sup)
         for s in _coupled(segments):
             motion.straighten(s)
         out = ev.measure(motion, segments, thetas_deg, deltas_deg, progress)
@@ -229,6 +229,6 @@ def evaluate(
     return out
 
 
-def restore(port: UnitPort, path: str | Path) -> int:
+def restore(sup: Supervisor, path: str | Path) -> int:
     values = params_io.load_backup(path)
-    return params_io.restore(port, values, save=True)
+    return params_io.restore(sup, values, save=True)

@@ -33,11 +33,11 @@ from turbot.calibration import evaluate as ev
 from turbot.calibration import kappa as kp
 from turbot.calibration import params_io, session
 from turbot.calibration.compensator import MODE_SIGN, MODE_SMOOTH
-from turbot.calibration.port import SilPort, SupervisorPort, UnitPort
 from turbot.calibration.tracker import DEFAULT_PORT, SilTracker, Tracker, UdpTracker
 from turbot.cli.common import add_unit_arguments, connected, progress_bar
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import JOINT_NAMES
+from turbot.supervisor import Supervisor
 
 SIL_INSERTION_MM = 5.0  # the SIL unit powers up with the segments out of the sheath
 
@@ -153,26 +153,29 @@ def _progress() -> object:
 @contextlib.contextmanager
 def _unit(
     args: argparse.Namespace, tracker: bool = True
-) -> Iterator[tuple[UnitPort, Tracker | None]]:
+) -> Iterator[tuple[Supervisor, Tracker | None]]:
     if args.sil:
-        from turbot import sil
+        from turbot import operations, sil
+        from turbot.sil_bus import supervised
 
         try:
-            unit = sil.SilUnit(seed=args.seed, initial_backbone_mm=[0.0] * 9 + [SIL_INSERTION_MM])
+            sil.load_library()
         except sil.SilLibraryMissingError as exc:
             raise UserError(str(exc), ExitCode.FILE_ERROR) from None
-        print("SIL: homing the simulated unit", flush=True)
-        if not unit.home():
-            raise UserError(f"SIL homing failed: {unit.faults()}", ExitCode.UNIT_FAULT)
-        port = SilPort(unit)
-        if args.sil_params:
-            n = params_io.restore(port, params_io.load_backup(args.sil_params), save=False)
-            print(f"SIL: wrote {n} parameters from {args.sil_params}")
-        yield port, SilTracker(unit)
+        with supervised(seed=args.seed, initial_backbone_mm=[0.0] * 9 + [SIL_INSERTION_MM]) as (
+            sup,
+            bus,
+        ):
+            print("SIL: homing the simulated unit", flush=True)
+            operations.home_all(sup)
+            if args.sil_params:
+                n = params_io.restore(sup, params_io.load_backup(args.sil_params), save=False)
+                print(f"SIL: wrote {n} parameters from {args.sil_params}")
+            yield sup, SilTracker(bus.unit)
         return
     with connected(args, moves=True) as sup:
         if not tracker:
-            yield SupervisorPort(sup), None
+            yield sup, None
             return
         try:
             udp = UdpTracker(args.tracker_port, args.tracker_host)
@@ -186,7 +189,7 @@ def _unit(
             deadline = time.monotonic() + 1.0
             while udp.read() is None and time.monotonic() < deadline:
                 time.sleep(0.01)
-            yield SupervisorPort(sup), udp
+            yield sup, udp
 
 
 def _backup_path(args: argparse.Namespace, out: Path, what: str) -> Path:
@@ -220,10 +223,8 @@ def _kappa(args: argparse.Namespace) -> int:
         raise UserError("tolerances must be > 0 and --max-iterations >= 1", ExitCode.USAGE)
     out = _out_dir(args)
     backup = _backup_path(args, out, "kappa")
-    with _unit(args) as (port, tracker):
-        res = session.calibrate_kappa(
-            port, tracker, cfg, backup, _progress(), save=not args.no_save
-        )
+    with _unit(args) as (sup, tracker):
+        res = session.calibrate_kappa(sup, tracker, cfg, backup, _progress(), save=not args.no_save)
     result = {}
     print(f"{'segment':<8} {'knots':>6} {'iter max':>9} {'kappa/r min':>12} {'kappa/r max':>12}")
     r_mm = float(params_io.layout().default_mm)
@@ -254,8 +255,8 @@ def _backlash(args: argparse.Namespace) -> int:
     )
     out = _out_dir(args)
     backup = _backup_path(args, out, "backlash")
-    with _unit(args) as (port, tracker):
-        res = session.calibrate_backlash(port, tracker, cfg, backup, _progress(), save=args.save)
+    with _unit(args) as (sup, tracker):
+        res = session.calibrate_backlash(sup, tracker, cfg, backup, _progress(), save=args.save)
     print(
         f"{'joint':<6} {'lambda+ um':>10} {'lambda- um':>10} {'a1 /mm':>8} {'a2 /mm':>8} "
         f"{'written':<28}"
@@ -294,8 +295,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     kp.calibration_deltas_deg(args.delta_step_deg)
     thetas, deltas = ev.offset_grid(args.theta_step_deg, args.delta_step_deg)
     out = _out_dir(args)
-    with _unit(args) as (port, tracker):
-        errors = session.evaluate(port, tracker, segments, thetas, deltas, _progress())
+    with _unit(args) as (sup, tracker):
+        errors = session.evaluate(sup, tracker, segments, thetas, deltas, _progress())
     figures = {}
     for e in errors:
         figures[f"segment{e.segment + 1}_mean_abs_error_deg"] = e.mean_abs_error_deg()
@@ -316,8 +317,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 def _restore(args: argparse.Namespace) -> int:
     params_io.load_backup(args.file)  # validated before connecting
-    with _unit(args, tracker=False) as (port, _tracker):
-        n = session.restore(port, args.file)
+    with _unit(args, tracker=False) as (sup, _tracker):
+        n = session.restore(sup, args.file)
     print(f"restored {n} parameters from {args.file} and saved them")
     return int(ExitCode.OK)
 
