@@ -73,15 +73,7 @@ class Rig:
 
     def received(self, name: str | None = None, since: int = 0) -> list[dict[str, Any]]:
         """Signals of the unit's frames (by message name) since a mark."""
-        assert self.bus.log is not None
-        out = []
-        for msg in self.bus.log[since:]:
-            if not msg.is_rx:
-                continue
-            d = self.sup.codec.decode(msg.arbitration_id, bytes(msg.data), check_e2e=False)
-            if name is None or d.name == name:
-                out.append(dict(d.signals))
-        return out
+        return self.bus.frames(name, since)
 
     def results(self, since: int = 0) -> list[dict[str, Any]]:
         return self.received("COMMAND_RESULT", since)

@@ -85,24 +85,26 @@ def test_bus_off_stops_and_reports_again_after_recovery() -> None:
     """Regression: FAULT_REPORT goes out once, on change, and the one for
     BUS_OFF is raised while the controller cannot send: the unit repeats its
     latched faults when the bus comes back, so the host learns the cause."""
-    u, _ = fl.sil_streaming_unit(seed=4)
-    u.recv("FAULT_REPORT")
+    rig, _ = fl.sil_streaming_unit(seed=4)
+    u, sup = rig.unit, rig.sup
     u.inject_event("bus_off")
-    u.step(1, chunk=1)
+    rig.ms(1)
     assert u.state == "FAULT" and u.drives_powered  # stop and hold
     assert (CODES["BUS_OFF"], 255) in u.faults()
     assert u.rx_stats()["bus_off"] == 1
-    u.recv("FAULT_REPORT")  # what a bus-off controller could not deliver
-    u.step(50)
-    assert u.recv("FAULT_REPORT") == []  # no report storm while it is off
+    mark = rig.mark()  # (what a bus-off controller could not deliver is before it)
+    rig.ms(50)
+    assert rig.bus.frames("FAULT_REPORT", mark) == []  # no report storm while it is off
     u.inject_event("recovered")
-    u.step(1, chunk=1)
-    again = [f.signals for f in u.recv("FAULT_REPORT")]
+    rig.ms(1)
+    again = rig.bus.frames("FAULT_REPORT", mark)
     assert [(r["code"], r["active"]) for r in again] == [(CODES["BUS_OFF"], 1)]
+    assert [(f.code, f.active) for f in sup.faults][-1] == (CODES["BUS_OFF"], True)
     # Recovery needs no restart: CLEAR_FAULTS brings it back to READY.
-    u.node_control("CLEAR_FAULTS")
-    u.step(2)
+    sup.node_control("CLEAR_FAULTS")
+    rig.ms(1)
     assert u.state == "READY"
+    rig.close()
 
 
 def test_stop_during_the_watchdog_stop_still_latches_the_fault() -> None:
@@ -110,21 +112,23 @@ def test_stop_during_the_watchdog_stop_still_latches_the_fault() -> None:
     watchdog's stop) and sent STOP took the unit to READY with nothing
     latched: the lost stream went unreported and the host blamed the
     refusal. The fault now latches at the STOP; the controlled stop goes on."""
-    u, _ = fl.sil_streaming_unit(seed=6)
+    rig, _ = fl.sil_streaming_unit(seed=6)
+    u, sup = rig.unit, rig.sup
     start = u.measured_mm(1)
-    u.send("JOINT_SETPOINT", joint_index=1, target_mm=2.0, speed_limit_mm_s=0.0)
-    u.step_until(lambda x: x.watchdog_stopping, 0.2, chunk=1)
+    sup.command("JOINT_SETPOINT", {"joint_index": 1, "target_mm": 2.0, "speed_limit_mm_s": 0.0})
+    assert sup.wait_for(lambda: u.watchdog_stopping, 0.2)
     assert u.watchdog_stopping and u.state == "ENABLED"
-    u.recv("FAULT_REPORT")
-    u.results()
-    u.node_control("STOP")
-    u.step(1, chunk=1)
-    answer = u.results()
-    assert [(r["result"], r["state"]) for r in answer] == [(CODES["OK"], 5)]  # FAULT
+    mark = rig.mark()
+    answer = sup.node_control("STOP")
+    assert (answer["result"], answer["state"]) == (CODES["OK"], 5)  # FAULT
+    assert [(r["result"], r["state"]) for r in rig.bus.frames("COMMAND_RESULT", mark)] == [
+        (CODES["OK"], 5)
+    ]
     assert u.state == "FAULT" and u.drives_powered  # hold, not drives off
     assert (CODES["WATCHDOG_TIMEOUT"], 255) in u.faults()
-    reports = [f.signals for f in u.recv("FAULT_REPORT")]
+    reports = rig.bus.frames("FAULT_REPORT", mark)
     assert [(r["code"], r["active"]) for r in reports] == [(CODES["WATCHDOG_TIMEOUT"], 1)]
     # The stop finishes under control: no reversal, within the derived bound.
-    u.step(300)
+    rig.ms(300)
     assert 0.0 < u.measured_mm(1) - start <= fl.stop_distance_bound_mm(1)
+    rig.close()

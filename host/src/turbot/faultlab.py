@@ -1,11 +1,13 @@
 """Fault injection: the derived bounds and the measurements, shared by
 tests/faults and the reliability benchmark (`turbot bench reliability`).
 
-Two rigs. The lockstep SIL (:mod:`turbot.sil`) gives exact, timing-free
-answers (which tick the watchdog fired in, which frame was refused with which
-code). The process rig (:class:`ProcessRig`) is the real `turbot-fw` on the
-sim bus with sim_can's fault injection (drop, babble, bus-off), for what is
-about the transport and the processes; its times are wall clock.
+Both rigs are the shipped host (:class:`~turbot.supervisor.Supervisor` and
+:mod:`turbot.operations`) on a python-can bus. On the lockstep SIL bus
+(:class:`SilRig`, :mod:`turbot.sil_bus`) the answers are exact and timing-free
+(which tick the watchdog fired in, which frame was refused with which code).
+The process rig (:class:`ProcessRig`) is the real `turbot-fw` on the sim bus
+with sim_can's fault injection (drop, babble, bus-off), for what is about the
+transport and the processes; its times are wall clock.
 
 Bounds come from the actuation profile, never from a run:
 
@@ -82,24 +84,69 @@ def stream_step_bound_mm(joint: int, period_s: float = 1.0 / STREAM_HZ) -> float
     return max_speed_mm_s(joint) * period_s
 
 
-# -------------------------------------------------------------- SIL rigs --
+# ---------------------------------------------------------------- SIL rig --
+class SilRig:
+    """The lockstep SIL behind the python-can interface, and the Supervisor on
+    it: the host code the process rig and the CLI run, in the unit's time.
+    ``unit`` is the plant and core's truth; ``bus.log`` records every frame."""
+
+    def __init__(self, seed: int) -> None:
+        from turbot.sil_bus import SilBus
+        from turbot.supervisor import SetpointStreamer, Supervisor
+
+        self.bus = SilBus(seed=seed)
+        self.bus.log = []
+        self.unit = self.bus.unit
+        self.sup = Supervisor(self.bus, session_id=1).start()
+        self.streamer = SetpointStreamer(self.sup, STREAM_HZ)
+        self.last_group = -1  # the counter of the last group the streamer sent
+
+    def close(self) -> None:
+        self.sup.close()
+        self.bus.shutdown()
+
+    def ms(self, ticks: int) -> None:
+        """Let `ticks` ms of unit time pass (the supervisor receives, heartbeats)."""
+        self.bus.clock.advance(ticks)
+
+    def mark(self) -> int:
+        assert self.bus.log is not None
+        return len(self.bus.log)
+
+    def group(self, theta: list[float], q_ins_mm: float) -> int:
+        """One configuration group (delta 0), as the streamer encodes it."""
+        psi = [theta[0], 0.0, theta[1], 0.0, theta[2], 0.0, q_ins_mm]
+        self.last_group = self.streamer.send_group(psi)
+        return self.last_group
+
+    def encode(self, name: str, counter: int | None = None, **signals) -> tuple[int, bytes]:
+        return self.sup.codec.encode(name, signals, counter=counter)
+
+    def send_frames(self, frames: list[tuple[int, bytes]]) -> None:
+        for f in frames:
+            self.sup.send_raw(*f)
+
+    def refusals_since(self, n: int) -> list[int]:
+        return [int(r["result"]) for r in self.sup.refusals[n:]]
+
+
 def sil_streaming_unit(seed: int = 9, groups: int = 60, q_ins_mm: float = 0.5):
     """A homed, ENABLED SIL unit that has streamed `groups` straight groups at
     250 Hz with the insertion out of the sheath (bends allowed); the host
-    heartbeat runs at 10 Hz. Returns (unit, tick the last group was consumed)."""
-    from turbot import sil
+    heartbeat runs at 10 Hz. Returns (SilRig, tick the last group was consumed)."""
+    from turbot import operations
 
-    u = sil.SilUnit(seed=seed)
-    if not u.home():
-        raise RuntimeError(f"SIL homing failed: {u.state} {u.faults()}")
-    u.enable()
+    rig = SilRig(seed)
+    rig.sup.wait_for_unit(1.0)
+    operations.home_all(rig.sup, timeout_s=8.0)
+    operations.enable(rig.sup)
     for _ in range(groups):
-        u.send_group([HALF_PI] * 3, [0.0] * 3, q_ins_mm, period_ms=4.0)
-        u.step(STREAM_PERIOD_TICKS)
-    if u.state != "ENABLED":
-        raise RuntimeError(f"SIL unit not streaming: {u.state} {u.faults()}")
-    # A group injected before step(4) is consumed in the first of those ticks.
-    return u, u.ticks - (STREAM_PERIOD_TICKS - 1)
+        rig.group([HALF_PI] * 3, q_ins_mm)
+        rig.ms(STREAM_PERIOD_TICKS)
+    if rig.unit.state != "ENABLED":
+        raise RuntimeError(f"SIL unit not streaming: {rig.unit.state} {rig.unit.faults()}")
+    # A group sent before 4 ticks pass is consumed in the first of those ticks.
+    return rig, rig.unit.ticks - (STREAM_PERIOD_TICKS - 1)
 
 
 @dataclass
@@ -125,19 +172,19 @@ MOVING_JOINTS = (1, 4, 7, 9)
 
 
 def sil_watchdog_stop(seed: int = 9) -> WatchdogStop:
-    u, silent_tick = sil_streaming_unit(seed)
+    rig, silent_tick = sil_streaming_unit(seed)
+    u, mark = rig.unit, rig.mark()
     start = np.array([u.measured_mm(j) for j in range(JOINT_COUNT)])
     for j in MOVING_JOINTS:
         _, hi = prof.joint_limits_mm(j)
         target = 0.8 * hi if j != 9 else start[9] + 20.0
-        u.send("JOINT_SETPOINT", joint_index=j, target_mm=target, speed_limit_mm_s=0.0)
-    refused = [r for r in u.results() if r["result"] != 0]
-    if refused:
-        raise RuntimeError(f"jogs refused: {refused}")
+        rig.sup.send(
+            "JOINT_SETPOINT", {"joint_index": j, "target_mm": target, "speed_limit_mm_s": 0.0}
+        )
     t, rows, speeds = [], [], []
     stop_tick = fault_tick = None
     for _ in range(600):
-        u.step(1, chunk=1)
+        rig.ms(1)
         t.append(u.ticks - silent_tick)
         rows.append([u.measured_mm(j) for j in range(JOINT_COUNT)])
         speeds.append([abs(u.setpoint_velocity_mm_s(j)) for j in range(JOINT_COUNT)])
@@ -147,11 +194,15 @@ def sil_watchdog_stop(seed: int = 9) -> WatchdogStop:
             fault_tick = u.ticks
         if fault_tick is not None and u.ticks - fault_tick >= 300:
             break
+    refused = [r for r in rig.bus.frames("COMMAND_RESULT", mark) if r["command_id"] == 7]
+    if len(refused) != len(MOVING_JOINTS) or any(r["result"] != 0 for r in refused):
+        raise RuntimeError(f"jogs not accepted: {refused}")
     if stop_tick is None or fault_tick is None:
         raise RuntimeError(f"the watchdog did not stop the unit: {u.state} {u.faults()}")
     trace = np.array(rows)
     at_fault = trace[np.array(t) == fault_tick - silent_tick][0]
-    reports = [f.signals for f in u.recv("FAULT_REPORT")]
+    reports = rig.bus.frames("FAULT_REPORT", mark)
+    rig.close()
     value = next(
         (r["value"] for r in reports if r["active"] and r["code"] == u.code("WATCHDOG_TIMEOUT")),
         math.nan,
@@ -186,16 +237,17 @@ class EstopRun:
     release_t_ms: float = 0.0
 
 
-def _bend_group(u, k: int, q_ins_mm: float) -> int:
+def _bend_group(rig: SilRig, k: int, q_ins_mm: float) -> int:
     """Group k of a seg-1 bend of 20 deg/s (joints 0-2 at ~0.6 mm/s)."""
     theta = HALF_PI - math.radians(20.0) * k * 0.004
-    return u.send_group([theta, HALF_PI, HALF_PI], [0.0] * 3, q_ins_mm, period_ms=4.0)
+    return rig.group([theta, HALF_PI, HALF_PI], q_ins_mm)
 
 
 def sil_estop(seed: int = 5, q_ins_mm: float = 0.5) -> EstopRun:
     """E-stop while streaming at 250 Hz; SEG1..3 of the next group are queued
     in the unit when it arrives, and the host keeps streaming through it."""
-    u, _ = sil_streaming_unit(seed, q_ins_mm=q_ins_mm)
+    rig, _ = sil_streaming_unit(seed, q_ins_mm=q_ins_mm)
+    u, sup = rig.unit, rig.sup
     t0 = u.ticks
     t, rows = [], []
 
@@ -206,24 +258,24 @@ def sil_estop(seed: int = 5, q_ins_mm: float = 0.5) -> EstopRun:
     k = 0
     for _ in range(100):  # 0.4 s of a bending stream
         k += 1
-        _bend_group(u, k, q_ins_mm)
+        _bend_group(rig, k, q_ins_mm)
         for _ in range(STREAM_PERIOD_TICKS):
-            u.step(1, chunk=1)
+            rig.ms(1)
             sample()
     # The next group's segment frames arrive, and in the same tick the e-stop.
     k += 1
-    pending = u.next_counter("CONFIG_GROUP")
+    pending = sup.next_counter("CONFIG_SETPOINT")
     theta = HALF_PI - math.radians(20.0) * k * 0.004
-    for s, name in enumerate(
-        ("CONFIG_SETPOINT_SEG1", "CONFIG_SETPOINT_SEG2", "CONFIG_SETPOINT_SEG3")
-    ):
-        u.send(name, counter=pending, theta_rad=theta if s == 0 else HALF_PI, delta_rad=0.0)
+    for s, name in enumerate(SEGMENTS):
+        rig.send_frames(
+            [rig.encode(name, pending, theta_rad=theta if s == 0 else HALF_PI, delta_rad=0.0)]
+        )
     estop_tick = u.ticks
-    u.estop()
+    sup.estop(broadcast=True)
     latency = None
-    u.results()
+    refusals = len(sup.refusals)
     for _ in range(20):
-        u.step(1, chunk=1)
+        rig.ms(1)
         sample()
         off = not u.drives_powered and not u.plant_enabled
         if latency is None and off and all(u.plant_duty(j) == 0.0 for j in range(JOINT_COUNT)):
@@ -232,37 +284,32 @@ def sil_estop(seed: int = 5, q_ins_mm: float = 0.5) -> EstopRun:
     # The host streams on for 50 ms: every group refused, none applied.
     for _ in range(12):
         k += 1
-        _bend_group(u, k, q_ins_mm)
-        u.step(STREAM_PERIOD_TICKS)
+        _bend_group(rig, k, q_ins_mm)
+        rig.ms(STREAM_PERIOD_TICKS)
         sample()
-    refused = [int(r["result"]) for r in u.results()]
-    u.node_control("ESTOP_RELEASE")
-    u.step(2)
-    u.node_control("CLEAR_FAULTS")
-    u.step(2)
-    u.node_control("START")
-    u.step(2)
+    refused = rig.refusals_since(refusals)
+    for command in ("ESTOP_RELEASE", "CLEAR_FAULTS", "START"):
+        sup.node_control(command)
+        rig.ms(1)
     release_tick = u.ticks
     here = np.array([u.measured_mm(j) for j in range(JOINT_COUNT)])
-    u.results()
+    refusals = len(sup.refusals)
     # The queued group's INS now arrives (a late frame of the old stream).
-    frame_id, data = u.encode(
-        "CONFIG_SETPOINT_INS", counter=pending, q_ins_mm=q_ins_mm, period_ms=4.0
-    )
-    u.inject(frame_id, data)
+    rig.send_frames([rig.encode("CONFIG_SETPOINT_INS", pending, q_ins_mm=q_ins_mm, period_ms=4.0)])
     moved = np.zeros(JOINT_COUNT)
     for _ in range(300):
-        u.step(1, chunk=1)
+        rig.ms(1)
         sample()
         moved = np.maximum(moved, np.abs(np.array(rows[-1]) - here))
-    ins_results = [int(r["result"]) for r in u.results()]
+    ins_results = rig.refusals_since(refusals)
     # A fresh stream (the measured, straight-ish hold) is applied.
     before = u.setpoint_mm(0)
     for _ in range(30):
-        u.send_group([HALF_PI] * 3, [0.0] * 3, q_ins_mm, period_ms=4.0)
-        u.step(STREAM_PERIOD_TICKS)
+        rig.group([HALF_PI] * 3, q_ins_mm)
+        rig.ms(STREAM_PERIOD_TICKS)
         sample()
     applied = u.state == "ENABLED" and abs(u.setpoint_mm(0) - before) > 1e-4
+    rig.close()
     return EstopRun(
         latency_ticks=-1 if latency is None else latency,
         state_after=state_after,
@@ -291,12 +338,14 @@ SEGMENTS = ("CONFIG_SETPOINT_SEG1", "CONFIG_SETPOINT_SEG2", "CONFIG_SETPOINT_SEG
 BENT_THETA = HALF_PI - 0.3  # 17 deg of seg-1 bend: ~0.5 mm on joints 0-2 if it were applied
 
 
-def _group_frames(u, counter: int, theta1: float, q_ins_mm: float) -> list[tuple[int, bytes]]:
+def _group_frames(
+    rig: SilRig, counter: int, theta1: float, q_ins_mm: float
+) -> list[tuple[int, bytes]]:
     frames = [
-        u.encode(name, counter, theta_rad=theta1 if s == 0 else HALF_PI, delta_rad=0.0)
+        rig.encode(name, counter, theta_rad=theta1 if s == 0 else HALF_PI, delta_rad=0.0)
         for s, name in enumerate(SEGMENTS)
     ]
-    frames.append(u.encode("CONFIG_SETPOINT_INS", counter, q_ins_mm=q_ins_mm, period_ms=4.0))
+    frames.append(rig.encode("CONFIG_SETPOINT_INS", counter, q_ins_mm=q_ins_mm, period_ms=4.0))
     return frames
 
 
@@ -309,33 +358,32 @@ def sil_refusals(seed: int = 3, q_ins_mm: float = 0.5) -> list[RefusalCase]:
     """Bad command frames between good groups of a straight stream; each bad
     group asks for a 17 deg bend, so applying one would move joints 0-2 by
     ~0.5 mm. The good groups between the cases keep the watchdog fed."""
-    u, _ = sil_streaming_unit(seed, q_ins_mm=q_ins_mm)
+    rig, _ = sil_streaming_unit(seed, q_ins_mm=q_ins_mm)
+    u, sup = rig.unit, rig.sup
     cases: list[RefusalCase] = []
-    last = u.counters["CONFIG_GROUP"]
+    last = rig.last_group
 
     def good() -> int:
+        """A good straight group with the counter after the last applied one."""
         nonlocal last
         last = (last + 1) & 0xFF
-        u.counters["CONFIG_GROUP"] = last
-        for f in _group_frames(u, last, HALF_PI, q_ins_mm):
-            u.inject(*f)
-        u.step(STREAM_PERIOD_TICKS)
+        rig.send_frames(_group_frames(rig, last, HALF_PI, q_ins_mm))
+        rig.ms(STREAM_PERIOD_TICKS)
         return last
 
     def case(name: str, expected: list[str], frames: list[tuple[int, bytes]]) -> None:
-        u.results()
+        refusals = len(sup.refusals)
         before_stats = u.rx_stats()
         before = np.array([u.setpoint_mm(j) for j in range(JOINT_COUNT)])
-        for f in frames:
-            u.inject(*f)
-        u.step(STREAM_PERIOD_TICKS)
+        rig.send_frames(frames)
+        rig.ms(STREAM_PERIOD_TICKS)
         after = np.array([u.setpoint_mm(j) for j in range(JOINT_COUNT)])
         stats = u.rx_stats()
         cases.append(
             RefusalCase(
                 name,
                 expected,
-                [u.code_name(int(r["result"])) for r in u.results()],
+                [u.code_name(r) for r in rig.refusals_since(refusals)],
                 {k: stats[k] - before_stats[k] for k in stats if stats[k] != before_stats[k]},
                 float(np.max(np.abs(after - before))),
                 u.state,
@@ -345,30 +393,30 @@ def sil_refusals(seed: int = 3, q_ins_mm: float = 0.5) -> list[RefusalCase]:
 
     good()
     nxt = (last + 1) & 0xFF
-    frames = _group_frames(u, nxt, BENT_THETA, q_ins_mm)
+    frames = _group_frames(rig, nxt, BENT_THETA, q_ins_mm)
     case(
         "bad CRC on a segment frame",
         ["BAD_CRC", "INCOMPLETE_GROUP"],
         [frames[0], _flip_crc(frames[1]), frames[2], frames[3]],
     )
     nxt = (last + 1) & 0xFF
-    frames = _group_frames(u, nxt, BENT_THETA, q_ins_mm)
+    frames = _group_frames(rig, nxt, BENT_THETA, q_ins_mm)
     case("bad CRC on the commit frame", ["BAD_CRC"], [*frames[:3], _flip_crc(frames[3])])
     # The last applied group's counter again, asking for the bend.
     case(
         "duplicated group (same counter, new content)",
         ["DUPLICATE_COUNTER"],
-        _group_frames(u, last, BENT_THETA, q_ins_mm),
+        _group_frames(rig, last, BENT_THETA, q_ins_mm),
     )
     case(
         "duplicated frames (a replay of the last group)",
         ["DUPLICATE_COUNTER"],
-        _group_frames(u, last, HALF_PI, q_ins_mm),
+        _group_frames(rig, last, HALF_PI, q_ins_mm),
     )
     # Commit before its segments: incomplete; the segments left behind never
     # complete a later group (each INS checks its own counter's slots).
     nxt = (last + 1) & 0xFF
-    frames = _group_frames(u, nxt, BENT_THETA, q_ins_mm)
+    frames = _group_frames(rig, nxt, BENT_THETA, q_ins_mm)
     case(
         "reordered frames (INS before its segments)",
         ["INCOMPLETE_GROUP"],
@@ -378,9 +426,8 @@ def sil_refusals(seed: int = 3, q_ins_mm: float = 0.5) -> list[RefusalCase]:
     # older arrives after it and is stale.
     older = (last + 1) & 0xFF
     newer = (last + 2) & 0xFF
-    u.counters["CONFIG_GROUP"] = newer
-    frames_old = _group_frames(u, older, BENT_THETA, q_ins_mm)
-    frames_new = _group_frames(u, newer, HALF_PI, q_ins_mm)
+    frames_old = _group_frames(rig, older, BENT_THETA, q_ins_mm)
+    frames_new = _group_frames(rig, newer, HALF_PI, q_ins_mm)
     last = newer
     case(
         "reordered groups (an older group after a newer one)",
@@ -390,19 +437,23 @@ def sil_refusals(seed: int = 3, q_ins_mm: float = 0.5) -> list[RefusalCase]:
     case(
         "stale group (counter 5 behind)",
         ["STALE_COUNTER"],
-        _group_frames(u, (last - 5) & 0xFF, BENT_THETA, q_ins_mm),
+        _group_frames(rig, (last - 5) & 0xFF, BENT_THETA, q_ins_mm),
     )
     # Beyond the 15-group loss window ahead: stale as well, not a skip ahead.
     case(
         "counter jump beyond the loss window",
         ["STALE_COUNTER"],
-        _group_frames(u, (last + 40) & 0xFF, BENT_THETA, q_ins_mm),
+        _group_frames(rig, (last + 40) & 0xFF, BENT_THETA, q_ins_mm),
     )
     # A command frame (a jog) with a bad CRC: refused, not applied.
-    jid, jdata = u.encode("JOINT_SETPOINT", joint_index=0, target_mm=1.0, speed_limit_mm_s=0.0)
+    jog = {"joint_index": 0, "target_mm": 1.0, "speed_limit_mm_s": 0.0}
+    counter = sup.next_counter("JOINT_SETPOINT")
+    jid, jdata = rig.encode("JOINT_SETPOINT", counter, **jog)
     case("jog with a bad CRC", ["BAD_CRC"], [_flip_crc((jid, jdata))])
-    jid, jdata = u.encode("JOINT_SETPOINT", joint_index=0, target_mm=1.0, speed_limit_mm_s=0.0)
+    counter = sup.next_counter("JOINT_SETPOINT")
+    jid, jdata = rig.encode("JOINT_SETPOINT", counter, **jog)
     case("jog truncated (bad length)", ["BAD_LENGTH"], [(jid, jdata[:5])])
+    rig.close()
     return cases
 
 
@@ -480,13 +531,9 @@ class ProcessRig:
             resources.close()
 
     def home(self) -> None:
-        from turbot.cli.home_cmd import home
-        from turbot.supervisor import NodeState
+        from turbot import operations
 
-        result = home(self.sup, list(range(JOINT_COUNT)), None, timeout_s=20.0, show=False)
-        if not all(h["ok"] for h in result.values()):
-            raise RuntimeError(f"homing failed: {result}")
-        self.sup.wait_state([NodeState.READY], 1.0)
+        operations.home_all(self.sup, timeout_s=20.0)
 
     def positions_mm(self) -> np.ndarray:
         return self.sup.telemetry.latest_position_mm.copy()
@@ -652,8 +699,8 @@ def stream_with_loss(rig: ProcessRig, drop: float, duration_s: float = 3.0) -> L
     Raises Disturbed when some process stalled beyond STALL_BUDGET_MS."""
     import time
 
-    from turbot.cli.motion import measured_configuration
     from turbot.kinematics.joint_map import joint_positions
+    from turbot.operations import measured_configuration
     from turbot.supervisor import NodeState, SetpointStreamer
 
     sup = rig.sup
@@ -826,7 +873,7 @@ def code_of(name: str) -> int:
 def _enable_demo(rig: ProcessRig, duration_s: float = 3.0):
     """START (from READY), then the demo trajectory from the measured
     configuration (a ramp to its start first)."""
-    from turbot.cli.motion import measured_configuration
+    from turbot.operations import measured_configuration
     from turbot.supervisor import NodeState
 
     sup = rig.sup
@@ -1263,7 +1310,7 @@ def process_estop(rig: ProcessRig) -> EstopProcess:
     moved_rel = _max_motion_since(sup.telemetry, t_rel)
     after = sup.state_name()
     # A fresh stream from the measured configuration is accepted.
-    from turbot.cli.motion import measured_configuration
+    from turbot.operations import measured_configuration
 
     sup.node_control("START")
     sup.wait_state([NodeState.ENABLED], 1.0)
@@ -1356,8 +1403,8 @@ def firmware_restart(rig: ProcessRig) -> FirmwareRestart:
     import threading
     import time
 
-    from turbot.cli.motion import enabled, stream
     from turbot.exitcodes import UserError
+    from turbot.operations import enabled, stream
     from turbot.supervisor import Refused
 
     sup = rig.sup

@@ -180,6 +180,19 @@ class SilBus(can.BusABC):
     def _detect_available_configs() -> list[dict[str, Any]]:
         return [{"interface": "turbot-sil", "channel": "turbot-sil"}]
 
+    def frames(self, name: str | None = None, since: int = 0) -> list[dict[str, Any]]:
+        """Decoded signals of the frames the unit sent (one message, or all)
+        from index `since` of the log on (``len(bus.log)`` marks a point)."""
+        if self.log is None:
+            raise RuntimeError("the bus keeps no log: set bus.log = [] first")
+        out = []
+        for msg in self.log[since:]:
+            if msg.is_rx:
+                d = self.unit.codec.decode(msg.arbitration_id, bytes(msg.data), check_e2e=False)
+                if name is None or d.name == name:
+                    out.append(dict(d.signals))
+        return out
+
     # --- truth -----------------------------------------------------------------
     def tracker(self):
         """The plant's true configuration as a calibration tracker (noise-free)."""

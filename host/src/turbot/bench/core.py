@@ -59,7 +59,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from turbot import sil
+from turbot import operations, sil
 from turbot.profile import joint_profile, parameters
 
 KEYS = (
@@ -138,16 +138,56 @@ def tick_figures() -> dict[str, float]:
     return out
 
 
-def _homed_unit(seed: int, *, mode: int = 0, lambdas: list[float] | None = None) -> sil.SilUnit:
-    u = sil.SilUnit(seed=seed, initial_backbone_mm=POWER_UP_MM)
-    if not u.home():
-        raise RuntimeError(f"homing failed (seed {seed}): {u.state} {u.faults()}")
+class BenchUnit:
+    """A SIL unit on the SIL bus with the Supervisor on it: commands go the
+    host's way (operations, the streamer's encoding); the attributes of the
+    core and plant (truth, parameters by index) are the SIL unit's."""
+
+    def __init__(self, seed: int, initial_backbone_mm: list[float], chunk_ms: int = 5) -> None:
+        from turbot.sil_bus import SilBus
+        from turbot.supervisor import SetpointStreamer, Supervisor
+
+        self.bus = SilBus(seed=seed, initial_backbone_mm=initial_backbone_mm, chunk_ms=chunk_ms)
+        self.unit = self.bus.unit
+        self.sup = Supervisor(self.bus, session_id=1).start()
+        self.streamer = SetpointStreamer(self.sup, 250.0)
+
+    def __getattr__(self, name: str):
+        return getattr(self.unit, name)
+
+    def close(self) -> None:
+        self.sup.close()
+        self.bus.shutdown()
+
+    def home(self) -> None:
+        self.sup.wait_for_unit(1.0)
+        operations.home_all(self.sup, timeout_s=8.0)
+
+    def step(self, ticks: int) -> None:
+        """Unit time passes; the supervisor receives and heartbeats meanwhile."""
+        self.bus.clock.advance(ticks)
+
+    def jog(self, joint: int, target_mm: float, speed_limit_mm_s: float) -> None:
+        self.sup.send(
+            "JOINT_SETPOINT",
+            {"joint_index": joint, "target_mm": target_mm, "speed_limit_mm_s": speed_limit_mm_s},
+        )
+
+    def group(self, theta: list[float], delta: list[float], q_ins_mm: float) -> None:
+        self.streamer.send_group(
+            [theta[0], delta[0], theta[1], delta[1], theta[2], delta[2], q_ins_mm]
+        )
+
+
+def _homed_unit(seed: int, *, mode: int = 0, lambdas: list[float] | None = None) -> BenchUnit:
+    u = BenchUnit(seed, POWER_UP_MM)
+    u.home()
     for j in range(JOINTS):
         lam = lambdas[j] if lambdas is not None else 0.0
         u.write_param(P_BACKLASH_MODE + j, float(mode))
         u.write_param(P_LAMBDA_POS + j, lam)
         u.write_param(P_LAMBDA_NEG + j, lam)
-    u.enable()
+    operations.enable(u.sup)
     return u
 
 
@@ -166,14 +206,9 @@ STEP_SPEED_MM_S = 2.0
 STEP_PATTERN = (1.0, -0.5, -0.5) * 3 + (1.0,)  # per joint; the insertion steps STEP_MM
 
 
-def _go(u: sil.SilUnit, x0: list[float], scale: float, settle_ticks: int = 300) -> None:
+def _go(u: BenchUnit, x0: list[float], scale: float, settle_ticks: int = 300) -> None:
     for j in range(JOINTS):
-        u.send(
-            "JOINT_SETPOINT",
-            joint_index=j,
-            target_mm=x0[j] + scale * STEP_MM * STEP_PATTERN[j],
-            speed_limit_mm_s=STEP_SPEED_MM_S,
-        )
+        u.jog(j, x0[j] + scale * STEP_MM * STEP_PATTERN[j], STEP_SPEED_MM_S)
     # Every leg is at most one step long (the sequences go through 0).
     u.step(int(STEP_MM / STEP_SPEED_MM_S * 1000) + 100 + settle_ticks)
 
@@ -243,7 +278,7 @@ def top_speed_tracking(
     hz, ramp_s, run_s = 250, 1.0, 3.0
     # Out of the sheath, straight, before bending (sheath interlock).
     for _ in range(150):
-        u.send_group([HALF_PI] * 3, [0.0] * 3, q_ins0, period_ms=4.0)
+        u.group([HALF_PI] * 3, [0.0] * 3, q_ins0)
         u.step(4)
     trace = []
     start_offsets = None
@@ -254,9 +289,9 @@ def top_speed_tracking(
         bend = HALF_PI - scale * phi
         delta = math.remainder(omega * t, 2 * math.pi)
         q_ins = q_ins0 + scale * a_ins * math.sin(omega_ins * t) if t >= ramp_s else q_ins0
-        u.send_group([bend, bend, bend], [delta] * 3, q_ins, period_ms=4.0)
+        u.group([bend, bend, bend], [delta] * 3, q_ins)
         for _ in range(4):
-            u.step(1, chunk=1)
+            u.step(1)
             if t < ramp_s:
                 continue
             truth_err = [u.backbone_mm(j) - u.setpoint_mm(j) for j in range(JOINTS)]
@@ -271,7 +306,7 @@ def top_speed_tracking(
                     [abs(u.setpoint_velocity_mm_s(j)) for j in range(JOINTS)],
                 )
             )
-    if u.state != "ENABLED" or [r_ for r_ in u.results() if r_["result"] != 0]:
+    if u.state != "ENABLED" or u.sup.refusals:
         raise RuntimeError(f"top-speed run refused or faulted: {u.state} {u.faults()}")
     rms_truth = math.sqrt(statistics.fmean(e * e for _, _, es, _, _ in trace for e in es))
     rms_enc = math.sqrt(statistics.fmean(e * e for _, _, _, es, _ in trace for e in es))
@@ -300,17 +335,17 @@ def homing_straightness(seeds: int = 10) -> tuple[float, float]:
         for seed in range(1, seeds + 1):
             rng = random.Random(seed)
             start = [x + rng.uniform(-0.5, 0.5) for x in POWER_UP_MM]
-            u = sil.SilUnit(seed=seed, initial_backbone_mm=start)
+            u = BenchUnit(seed, start)
             if compensated:
                 for j in range(BACKBONES):
                     half_play = 0.5 * joint_profile(j)["backlash_mm"]
                     u.write_param(P_BACKLASH_MODE + j, 1.0)
                     u.write_param(P_LAMBDA_POS + j, half_play)
                     u.write_param(P_LAMBDA_NEG + j, half_play)
-            if not u.home():
-                raise RuntimeError(f"homing seed {seed}: {u.state} {u.faults()}")
+            u.home()
             u.step(100)
             psi = u.true_configuration()
+            u.close()
             bend = max(abs(math.degrees(HALF_PI - psi[2 * s])) for s in range(3))
             worst[compensated] = max(worst[compensated], bend)
     print(
@@ -325,19 +360,32 @@ def homing_figures(out_dir: Path | None, seeds: int = 20) -> tuple[float, float,
     errors: list[list[float]] = [[] for _ in range(JOINTS)]
     times = []
     for seed in range(1, seeds + 1):
-        u = sil.SilUnit(seed=seed, initial_backbone_mm=POWER_UP_MM)
-        u.send("HOMING_COMMAND", joint_mask=0x3FF, insertion_target_valid=0, insertion_target_mm=0)
+        # Homed the host's way; watched tick by tick on the plant: when the
+        # unit left HOMING (the host hears it with the next heartbeat).
+        u = BenchUnit(seed, POWER_UP_MM, chunk_ms=1)
+        u.sup.wait_for_unit(1.0)
         t0 = u.ticks
         trace = []
-        while u.ticks - t0 < 8000:
-            u.step(1, chunk=1)
-            if seed == 1:
+        done = {"tick": None}
+
+        def watch(
+            u: BenchUnit = u,
+            t0: int = t0,
+            trace: list = trace,
+            done: dict = done,
+            traced: bool = seed == 1,
+        ) -> None:
+            if done["tick"] is not None:
+                return
+            if traced:
                 trace.append((u.time_s, [u.measured_mm(j) for j in range(JOINTS)]))
             if u.ticks - t0 > 2 and u.state != "HOMING":
-                break
-        if u.state != "READY":
-            raise RuntimeError(f"homing seed {seed}: {u.state} {u.faults()}")
-        times.append((u.ticks - t0) * sil.TICK_S)
+                done["tick"] = u.ticks
+
+        detach = u.bus.clock.attach(watch)
+        operations.home_all(u.sup, timeout_s=8.0)
+        detach()
+        times.append((done["tick"] - t0) * sil.TICK_S)
         # Homing references the nuts (the pots read them): nuts straight, each
         # backbone in its play (the compensation is off here: homing leaves
         # every nut on the forward face, homing.h).
@@ -354,6 +402,7 @@ def homing_figures(out_dir: Path | None, seeds: int = 20) -> tuple[float, float,
             errors[j].append(u.measured_mm(j) - u.motor_side_mm(j))
         if seed == 1 and out_dir is not None:
             _plot_homing(trace, u, out_dir / "core_homing.png")
+        u.close()
     sigma = max(statistics.stdev(e) for e in errors)
     accuracy = max(abs(statistics.fmean(e)) for e in errors)
     print(
