@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from turbot.cli.home_cmd import home
 from turbot.cli.jog_cmd import jog_joint
-from turbot.cli.motion import enabled, measured_configuration
+from turbot.operations import enabled, home, measured_configuration
 from turbot.protocol import Codec
 from turbot.supervisor import NodeState, SetpointStreamer
 from turbot.tracking import compare
@@ -27,7 +26,7 @@ CODES = {v: k for k, v in Codec().choices("COMMAND_RESULT", "result").items()}
 def homed(unit) -> None:
     sup = unit.sup
     sup.wait_for_unit(3.0)
-    result = home(sup, list(range(10)), None, timeout_s=20.0, show=False)
+    result = home(sup, list(range(10)), None, timeout_s=20.0)
     assert all(h["ok"] for h in result.values()), result
     sup.wait_state([NodeState.READY], 1.0)
 

@@ -5,10 +5,12 @@ compiler needed at import). The library is found through the environment
 variable ``TURBOT_SIL_LIB`` or at ``build/firmware/libturbot_sil.so`` under the
 repository root; :class:`SilLibraryMissingError` says how to build it otherwise.
 
-:class:`SilUnit` wraps one instance: ``step()`` advances 1 ms ticks, ``send()``
-encodes a DBC message (E2E protected, counters kept per message), ``recv()``
-returns the decoded frames the unit sent, and the truth accessors read the
-plant (the "magnetic tracker" of the seed included).
+:class:`SilUnit` wraps one instance, low level: ``step()`` advances 1 ms
+ticks, ``inject()`` queues a raw frame in the unit's CAN receive path,
+``take_sent()`` / ``recv()`` return what the unit sent (raw / decoded), and the
+truth accessors read the core and the plant (the "magnetic tracker" of the seed
+included). A host talks to it through :mod:`turbot.sil_bus`: the python-can bus
+over one SilUnit, on which the shipped Supervisor runs in lockstep.
 """
 
 from __future__ import annotations
@@ -75,7 +77,6 @@ RX_STAT_NAMES = (
 NODE_STATES = ("BOOT", "PREOP", "HOMING", "READY", "ENABLED", "FAULT", "ESTOP")
 POT_FAULTS = {"none": 0, "disconnected": 1, "stuck": 2, "noisy": 3}
 CAN_EVENTS = {"error_frame": 1, "error_passive": 2, "bus_off": 3, "recovered": 4, "rx_overflow": 5}
-CONFIG_GROUP = ("CONFIG_SETPOINT_SEG1", "CONFIG_SETPOINT_SEG2", "CONFIG_SETPOINT_SEG3")
 
 _ffi = cffi.FFI()
 _ffi.cdef(c_declarations((repo_root() / HEADER).read_text()))
@@ -141,7 +142,6 @@ class SilUnit:
         friction: bool = True,
         initial_backbone_mm: Iterable[float] | None = None,
         node_id: int = 1,
-        host_session: int = 1,
     ) -> None:
         self.lib = load_library()
         opt = _ffi.new("turbot_sil_options*")
@@ -162,11 +162,8 @@ class SilUnit:
             raise ValueError(f"the unit refused to start (node id {node_id})")
         self._h = _ffi.gc(handle, self.lib.turbot_sil_destroy)
         self.node_id = node_id
-        self.codec = Codec(node_id)
-        self.counters: dict[str, int] = {}
-        self.host_session = host_session
+        self.codec = Codec(node_id)  # decodes what the unit sent (recv)
         self.frames: list[Frame] = []
-        self.heartbeat_period_ticks = 0  # 0: no automatic host heartbeat
         self._id = _ffi.new("uint32_t*")
         self._dlc = _ffi.new("uint8_t*")
         self._buf = _ffi.new("uint8_t[8]")
@@ -181,22 +178,13 @@ class SilUnit:
         return self.ticks * TICK_S
 
     def step(self, ticks: int = 1, *, chunk: int = 50) -> None:
-        """Advance `ticks` 1 ms ticks, collecting sent frames every `chunk` ticks.
-
-        With heartbeat_period_ticks > 0 a HOST_HEARTBEAT is sent at that period
-        (like the host supervisor would).
-        """
+        """Advance `ticks` 1 ms ticks, decoding sent frames every `chunk` ticks."""
         left = ticks
         while left > 0:
             n = min(chunk, left)
-            if self.heartbeat_period_ticks > 0:
-                to_beat = self.heartbeat_period_ticks - self.ticks % self.heartbeat_period_ticks
-                n = min(n, to_beat)
             self.lib.turbot_sil_step(self._h, n)
             left -= n
             self._drain()
-            if self.heartbeat_period_ticks > 0 and self.ticks % self.heartbeat_period_ticks == 0:
-                self.heartbeat()
 
     def advance(self, ticks: int) -> None:
         """Advance `ticks` 1 ms ticks; sent frames stay queued for take_sent()
@@ -224,53 +212,6 @@ class SilUnit:
     def inject(self, frame_id: int, data: bytes) -> bool:
         buf = _ffi.new("uint8_t[8]", list(data[:8]))
         return bool(self.lib.turbot_sil_inject(self._h, frame_id, len(data), buf))
-
-    def next_counter(self, key: str) -> int:
-        value = self.counters.get(key, -1) + 1
-        self.counters[key] = value & 0xFF
-        return self.counters[key]
-
-    def encode(self, name: str, counter: int | None = None, **signals: Any) -> tuple[int, bytes]:
-        message = self.codec.message(name)
-        command = {"crc", "counter"} <= {s.name for s in message.signals}
-        if command and counter is None:
-            counter = self.next_counter(name)
-        return self.codec.encode(name, signals, counter=counter if command else None)
-
-    def send(self, name: str, counter: int | None = None, **signals: Any) -> tuple[int, bytes]:
-        """Encode and inject one message (E2E applied); returns (id, data)."""
-        frame_id, data = self.encode(name, counter, **signals)
-        if not self.inject(frame_id, data):
-            raise RuntimeError("the unit's RX queue is full")
-        return frame_id, data
-
-    def send_group(
-        self,
-        theta_rad: Sequence[float],
-        delta_rad: Sequence[float],
-        q_ins_mm: float,
-        *,
-        period_ms: float = 0.0,
-        counter: int | None = None,
-    ) -> int:
-        """One configuration setpoint group (SEG1..SEG3 then INS, one counter)."""
-        c = self.next_counter("CONFIG_GROUP") if counter is None else counter
-        for s, name in enumerate(CONFIG_GROUP):
-            self.send(name, counter=c, theta_rad=theta_rad[s], delta_rad=delta_rad[s])
-        self.send("CONFIG_SETPOINT_INS", counter=c, q_ins_mm=q_ins_mm, period_ms=period_ms)
-        return c
-
-    def node_control(self, command: str) -> None:
-        choices = {v: k for k, v in self.codec.choices("NODE_CONTROL", "command").items()}
-        self.send("NODE_CONTROL", command=choices[command])
-
-    def heartbeat(self, host_state: int = 1) -> None:
-        self.send("HOST_HEARTBEAT", host_state=host_state, session_id=self.host_session)
-
-    def estop(self, *, broadcast: bool = True, data: bytes = b"\x00") -> None:
-        frame_id = 0 if broadcast else self.node_id
-        if not self.inject(frame_id, data):
-            raise RuntimeError("the unit's RX queue is full")
 
     def inject_event(self, event: str) -> None:
         self.lib.turbot_sil_inject_event(self._h, CAN_EVENTS[event])
@@ -419,27 +360,6 @@ class SilUnit:
         q = _ffi.new("float[10]")
         self.lib.turbot_sil_map_configuration(self._h, p, q)
         return list(q)
-
-    # --------------------------------------------------- conveniences --
-    def home(self, mask: int = 0x3FF, *, timeout_s: float = 8.0) -> bool:
-        """HOMING_COMMAND and wait for READY (or PREOP/FAULT); True when READY."""
-        self.send(
-            "HOMING_COMMAND",
-            joint_mask=mask,
-            insertion_target_valid=0,
-            insertion_target_mm=0.0,
-        )
-        self.step(2)
-        self.step_until(lambda u: u.state != "HOMING", timeout_s)
-        return self.state == "READY"
-
-    def enable(self) -> None:
-        """START (from READY) with the host heartbeat running."""
-        if self.heartbeat_period_ticks == 0:
-            self.heartbeat_period_ticks = 100
-            self.heartbeat()
-        self.node_control("START")
-        self.step(2)
 
 
 def finite(values: Iterable[float]) -> bool:
