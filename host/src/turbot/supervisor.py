@@ -393,7 +393,7 @@ class Supervisor:
             self._pending[(function, counter)] = pending
         try:
             self.send(name, signals, counter=counter)
-            if not self.wait_for(pending.event.is_set, timeout_s):
+            if not self._wait_answer(pending, timeout_s):
                 raise NoUnit(
                     f"{what or name}: no answer from unit {self.node_id} within {timeout_s:g} s"
                 )
@@ -469,7 +469,7 @@ class Supervisor:
             self.send(
                 "PARAM_REQUEST", {"op": ops[op], "param_id": param_id, "value": value}, counter
             )
-            if not self.wait_for(pending.event.is_set, timeout_s):
+            if not self._wait_answer(pending, timeout_s):
                 raise NoUnit(f"{what or f'parameter {op}'}: no answer from unit {self.node_id}")
         finally:
             with self._lock:
@@ -540,6 +540,11 @@ class Supervisor:
         return ident
 
     # --- waiting on the unit -----------------------------------------------------------
+    def _wait_answer(self, pending: _Pending, timeout_s: float) -> bool:
+        if self._stepped:
+            return self.wait_for(pending.event.is_set, timeout_s)
+        return pending.event.wait(timeout_s)
+
     def wait_for(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
         if self._stepped:
             for _ in range(math.ceil(timeout_s / STEPPED_POLL_S - 1e-6)):
