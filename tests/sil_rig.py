@@ -27,9 +27,11 @@ HALF_PI = math.pi / 2
 class Rig:
     """A Supervisor on a SilBus (one unit); ``unit`` is its low-level core."""
 
-    def __init__(self, *, session_id: int = 1, heartbeat_hz: float = 10.0, **bus_args: Any):
+    def __init__(
+        self, *, session_id: int = 1, heartbeat_hz: float = 10.0, log: bool = True, **bus_args: Any
+    ):
         self.bus = SilBus(**bus_args)
-        self.bus.log = []
+        self.bus.log = [] if log else None
         self.unit = self.bus.unit
         self.clock = self.bus.clock
         self.sup = Supervisor(self.bus, session_id=session_id, heartbeat_hz=heartbeat_hz).start()

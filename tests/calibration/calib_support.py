@@ -20,7 +20,8 @@ INSERTION_MM = 5.0  # every segment out of the sheath at power-up
 
 
 def homed(seed: int = 1) -> Rig:
-    rig = Rig(seed=seed, initial_backbone_mm=[0.0] * 9 + [INSERTION_MM])
+    # No frame log: a calibration is minutes of unit time.
+    rig = Rig(seed=seed, initial_backbone_mm=[0.0] * 9 + [INSERTION_MM], log=False)
     rig.home()
     return rig
 

@@ -15,7 +15,14 @@ import numpy as np
 
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import JOINT_COUNT, param_by_name
-from turbot.supervisor import NodeState, Refused, SetpointStreamer, Supervisor, UnitFault
+from turbot.supervisor import (
+    NodeState,
+    NoUnit,
+    Refused,
+    SetpointStreamer,
+    Supervisor,
+    UnitFault,
+)
 from turbot.trajectories import Trajectory
 
 
@@ -201,7 +208,6 @@ def end_stream(
     identifier on the bus: a node flooding the bus at a higher priority
     starves the setpoints (the watchdog stops the unit) and the heartbeat.
     """
-    from turbot.supervisor import NoUnit
 
     def check_restart() -> None:
         if restarts_before is not None and len(sup.status.restarts) > restarts_before:
@@ -234,8 +240,6 @@ def end_stream(
         faults = "; ".join(f.words() for f in raised[-3:]) or sup.state_name()
         raise UnitFault(f"the unit stopped {during}: {faults}")
     if len(sup.refusals) > refusals_before:
-        from turbot.supervisor import Refused
-
         r = sup.refusals[refusals_before]
         raise Refused(what, int(r["result"]), int(r.get("detail", 255)))
 
