@@ -96,3 +96,12 @@ def test_supervisor_waits_are_unit_time() -> None:
     finally:
         sup.close()
         bus.shutdown()
+
+
+def test_missing_library_is_a_bus_that_cannot_open(monkeypatch, tmp_path) -> None:
+    from turbot import sil
+
+    monkeypatch.setattr(sil, "_lib", None)
+    monkeypatch.setenv("TURBOT_SIL_LIB", str(tmp_path / "libturbot_sil.so"))
+    with pytest.raises(can.CanInitializationError, match="does not exist: build it"):
+        can.Bus(interface="turbot-sil")

@@ -100,6 +100,10 @@ class SilBus(can.BusABC):
     ) -> None:
         if int(chunk_ms) < 1:
             raise ValueError(f"chunk_ms {chunk_ms} must be at least 1")
+        try:
+            sil.load_library()
+        except sil.SilLibraryMissingError as exc:
+            raise can.CanInitializationError(str(exc)) from None
         self.unit = sil.SilUnit(
             seed=int(seed),
             node_id=int(node_id),
