@@ -27,7 +27,7 @@ import numpy as np
 from turbot.budget import BITRATE_BPS
 from turbot.errors import describe, error_name
 from turbot.exitcodes import ExitCode, UserError
-from turbot.profile import JOINT_COUNT, identity, version_text
+from turbot.profile import JOINT_COUNT, JOINT_NAMES, identity, version_text
 from turbot.protocol import Codec, ProtocolError, function_of, node_of
 
 HEARTBEAT_FUNCTION = 16  # UNIT_HEARTBEAT, from the DBC's identifier layout
@@ -511,6 +511,42 @@ class Supervisor:
             )
         assert self.status.state is not None
         return self.status.state
+
+    def stop_motion(self, timeout_s: float = 2.0) -> str:
+        """Stop whatever the unit is doing for this host and say where it is.
+
+        STOP while ENABLED decelerates to a hold (READY); while HOMING it
+        aborts the homing (READY if all joints are homed, else PREOP). The
+        answer is awaited on the next heartbeat and the joints' last positions.
+        Never raises: it is what a host does on its way out.
+        """
+        sent = False
+        if self.status.state in (NodeState.ENABLED, NodeState.HOMING):
+            with contextlib.suppress(UserError):
+                self.node_control("STOP")
+                sent = True
+            ended = time.monotonic()
+            self.wait_for(
+                lambda: (
+                    self.status.last_heartbeat > ended
+                    and self.status.state not in (NodeState.ENABLED, NodeState.HOMING)
+                ),
+                timeout_s,
+            )
+            # Let the stop ramps settle so the positions are where it holds.
+            self.wait_for(
+                lambda: bool(
+                    np.all(np.abs(np.nan_to_num(self.telemetry.latest_velocity_mm_s)) < 1e-3)
+                ),
+                timeout_s,
+            )
+        q = self.telemetry.latest_position_mm
+        where = " ".join(
+            f"{JOINT_NAMES[j]} {q[j]:+.3f}" for j in range(JOINT_COUNT) if math.isfinite(q[j])
+        )
+        return f"{'STOP sent' if sent else 'nothing to stop'}, the unit is {self.state_name()}" + (
+            f" at {where} mm" if where else ""
+        )
 
     def state_name(self) -> str:
         return "unknown" if self.status.state is None else self.status.state.name

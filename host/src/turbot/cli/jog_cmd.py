@@ -9,7 +9,20 @@ import time
 import numpy as np
 
 from turbot.cli.common import add_unit_arguments, connected
-from turbot.cli.motion import enabled, measured_configuration, stream
+from turbot.cli.motion import (
+    enabled,
+    measured_configuration,
+    read_rules,
+    stop_on_interrupt,
+    stream,
+)
+from turbot.control.guard import (
+    MEASURED_STRAIGHT_RAD,
+    UnitRules,
+    finite,
+    positive,
+    snap_straight,
+)
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import INSERTION_JOINT, JOINT_NAMES, joint_limits_mm, joint_profile
 from turbot.supervisor import Supervisor, UnitFault
@@ -35,15 +48,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
-def jog_joint(sup: Supervisor, joint: int, target_mm: float, speed_mm_s: float | None) -> float:
+def jog_joint(
+    sup: Supervisor,
+    joint: int,
+    target_mm: float,
+    speed_mm_s: float | None,
+    rules: UnitRules | None = None,
+) -> float:
     """Jog one joint with the unit's trapezoidal profile; returns the final error in mm."""
-    lo, hi = joint_limits_mm(joint)
-    if not lo <= target_mm <= hi:
-        raise UserError(
-            f"{JOINT_NAMES[joint]} target {target_mm:g} mm outside its soft limits "
-            f"[{lo:g}, {hi:g}] mm",
-            ExitCode.USAGE,
-        )
+    if rules is None:
+        lo, hi = joint_limits_mm(joint)
+        if not lo <= target_mm <= hi:
+            raise UserError(
+                f"{JOINT_NAMES[joint]} target {target_mm:g} mm outside its soft limits "
+                f"[{lo:g}, {hi:g}] mm",
+                ExitCode.USAGE,
+            )
+    else:
+        rules.check_joint(joint, target_mm)
     vmax = float(joint_profile(joint)["max_speed_mm_s"])
     speed = vmax / 2 if speed_mm_s is None else speed_mm_s
     if not 0 < speed <= vmax:
@@ -67,12 +89,34 @@ def jog_joint(sup: Supervisor, joint: int, target_mm: float, speed_mm_s: float |
     if not ok:
         raise UnitFault(
             f"{JOINT_NAMES[joint]} did not arrive within {budget_s:.1f} s "
-            f"(error {error * 1e3:.1f} um, unit {sup.state_name()})"
+            f"(error {error * 1e3:.1f} um): {sup.stop_motion()}"
         )
     return error
 
 
+def check_arguments(args: argparse.Namespace) -> None:
+    """Bad numbers are usage errors before anything is sent."""
+    for name in ("by", "to", "insertion", "delta"):
+        finite(f"--{name}", getattr(args, name))
+    positive("--speed", args.speed)
+    positive("--rate", args.rate)
+    if args.theta is not None:
+        finite("--theta", args.theta)
+        if not 0.0 <= args.theta <= 180.0:
+            raise UserError(
+                f"--theta {args.theta:g} outside [0, 180] deg (90 = straight)", ExitCode.USAGE
+            )
+
+
+def measured_joints(sup: Supervisor) -> np.ndarray:
+    t = sup.telemetry
+    if not sup.wait_for(lambda: bool(np.all(np.isfinite(t.latest_position_mm))), 1.0):
+        raise UnitFault("no joint positions from the unit")
+    return np.array(t.latest_position_mm, dtype=float)
+
+
 def run(args: argparse.Namespace) -> int:
+    check_arguments(args)
     with connected(args, moves=True) as sup:
         if args.joint is not None or args.insertion is not None:
             joint = INSERTION_JOINT if args.insertion is not None else args.joint
@@ -80,36 +124,47 @@ def run(args: argparse.Namespace) -> int:
                 raise UserError(f"--joint {joint}: joints are 0-9", ExitCode.USAGE)
             if args.insertion is None and (args.by is None) == (args.to is None):
                 raise UserError("--joint needs exactly one of --by or --to", ExitCode.USAGE)
-            with enabled(sup, args.keep_enabled):  # refuses first if the unit cannot move
-                if args.insertion is not None:
-                    target = args.insertion
-                elif args.to is not None:
-                    target = args.to
-                else:
-                    t = sup.telemetry
-                    if not sup.wait_for(lambda: math.isfinite(t.latest_position_mm[joint]), 1.0):
-                        raise UnitFault("no position of that joint from the unit")
-                    target = float(t.latest_position_mm[joint]) + args.by
-                error = jog_joint(sup, joint, target, args.speed)
+            q_now = measured_joints(sup)
+            if args.insertion is not None:
+                target = args.insertion
+            elif args.to is not None:
+                target = args.to
+            else:
+                target = float(q_now[joint]) + args.by
+            # The unit's rules first: nothing is sent that they forbid.
+            rules = UnitRules.from_supervisor(sup, bent_segments=())
+            if joint == INSERTION_JOINT:
+                rules.check_insertion_move(measured_configuration(sup), target)
+            else:
+                rules.check_backbone_jog(q_now, joint, target)
+            with enabled(sup, args.keep_enabled), stop_on_interrupt(sup):
+                error = jog_joint(sup, joint, target, args.speed, rules)
             print(f"{JOINT_NAMES[joint]} at {target:.5f} mm, error {error * 1e3:+.2f} um")
             return int(ExitCode.OK)
         if args.theta is None:
             raise UserError("--segment needs --theta (and optionally --delta)", ExitCode.USAGE)
-        with enabled(sup):  # a stream ends in READY (see motion.stream)
-            start = measured_configuration(sup)
-            goal = start.copy()
-            i = 2 * (args.segment - 1)
-            goal[i] = math.radians(args.theta)
-            if args.delta is not None:
-                goal[i + 1] = math.radians(args.delta)
-            traj = Trajectory(np.array([0.0]), goal[None, :]).prepend_ramp(start, speed_rad_s=0.5)
-            stream(sup, traj, args.rate)
+        i = 2 * (args.segment - 1)
+        # Segments that read straight are sent exactly straight (a measured hair
+        # off pi/2 is "a bend" to the sheath interlock).
+        start = snap_straight(measured_configuration(sup))
+        goal = start.copy()
+        goal[i] = math.radians(args.theta)
+        if args.delta is not None:
+            goal[i + 1] = math.radians(args.delta)
+        rules = read_rules(sup, start, goal)
+        # A unit held on a soft limit reads a hair beyond it: start inside.
+        start = rules.inside(start)
+        traj = Trajectory(np.array([0.0]), goal[None, :]).prepend_ramp(start, speed_rad_s=0.5)
+        rules.check_segment_jog(traj.psi[0], goal, args.segment, traj)
+        with enabled(sup), stop_on_interrupt(sup):  # a stream ends in READY (motion.stream)
+            stream(sup, traj, args.rate, rules=rules)
             time.sleep(0.3)
             final = measured_configuration(sup)
         err = np.degrees(final[i : i + 2] - goal[i : i + 2])
+        straight = abs(final[i] - math.pi / 2) < MEASURED_STRAIGHT_RAD
         print(
             f"segment {args.segment}: theta {math.degrees(final[i]):.3f} deg "
             f"(error {err[0]:+.3f}), delta {math.degrees(final[i + 1]):.3f} deg "
-            f"(error {err[1]:+.3f})"
+            + ("(straight: delta has no meaning)" if straight else f"(error {err[1]:+.3f})")
         )
     return int(ExitCode.OK)

@@ -9,8 +9,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from turbot.control.guard import UnitRules, bent_segments, where_stopped
 from turbot.exitcodes import ExitCode, UserError
-from turbot.supervisor import NodeState, SetpointStreamer, Supervisor, UnitFault
+from turbot.supervisor import NodeState, Refused, SetpointStreamer, Supervisor, UnitFault
 from turbot.trajectories import Trajectory
 
 
@@ -56,8 +57,38 @@ def measured_configuration(sup: Supervisor, timeout_s: float = 0.5) -> np.ndarra
     return np.concatenate([t.latest_config, [t.latest_position_mm[9]]])
 
 
+@contextlib.contextmanager
+def stop_on_interrupt(sup: Supervisor) -> Iterator[None]:
+    """Ctrl-C stops the unit (STOP: a hold, or homing aborted) before exiting."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        raise UserError(f"interrupted: {sup.stop_motion()}", ExitCode.INTERRUPTED) from None
+
+
+def read_rules(sup: Supervisor, *psi: np.ndarray) -> UnitRules:
+    """The unit's rules, with the kappa grids of the segments bent in psi."""
+    bent = sorted({s for p in psi for s in bent_segments(p)})
+    return UnitRules.from_supervisor(sup, bent)
+
+
+def refused_mid_motion(sup: Supervisor, exc: Refused, rules: UnitRules | None) -> UserError:
+    """A refusal after motion began, with where the unit stopped and how to get off."""
+    sup.wait_for(lambda: False, 0.2)  # the hold settles; fresh telemetry
+    q = np.array(sup.telemetry.latest_position_mm)
+    psi = np.concatenate([sup.telemetry.latest_config, [q[9]]])
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(psi))):
+        return exc
+    error = UserError(f"{exc}: {where_stopped(q, psi, exc.name, exc.detail, rules)}", exc.code)
+    return error
+
+
 def stream(
-    sup: Supervisor, traj: Trajectory, rate_hz: float, settle_s: float = 0.3
+    sup: Supervisor,
+    traj: Trajectory,
+    rate_hz: float,
+    settle_s: float = 0.3,
+    rules: UnitRules | None = None,
 ) -> SetpointStreamer:
     """Stream a trajectory and end the stream deliberately.
 
@@ -84,14 +115,17 @@ def stream(
 
     end = traj.duration_s
     streamer.run(lambda t: traj.at(min(t, end)), duration_s=end + settle_s, should_stop=stop)
-    end_stream(
-        sup,
-        refusals_before,
-        "configuration setpoint",
-        "while streaming",
-        faults_before=faults_before,
-        restarts_before=restarts_before,
-    )
+    try:
+        end_stream(
+            sup,
+            refusals_before,
+            "configuration setpoint",
+            "while streaming",
+            faults_before=faults_before,
+            restarts_before=restarts_before,
+        )
+    except Refused as exc:
+        raise refused_mid_motion(sup, exc, rules) from None
     return streamer
 
 
