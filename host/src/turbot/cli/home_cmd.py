@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
 from turbot.cli.common import add_unit_arguments, connected, progress_bar
+from turbot.cli.motion import measured_configuration, stop_on_interrupt
+from turbot.control.guard import UnitRules, finite, positive
 from turbot.errors import describe
 from turbot.exitcodes import ExitCode, UserError
-from turbot.profile import INSERTION_JOINT, JOINT_COUNT, JOINT_NAMES, param_by_name
+from turbot.profile import INSERTION_JOINT, JOINT_COUNT, JOINT_NAMES, param_by_name, profile
 from turbot.supervisor import NodeState, Supervisor, UnitFault
 
 
@@ -71,9 +74,8 @@ def home(
         if state in (NodeState.FAULT, NodeState.ESTOP):
             break
         if time.monotonic() - start > timeout_s:
-            raise UnitFault(
-                f"homing did not finish within {timeout_s:g} s (unit {sup.state_name()})"
-            )
+            # Homing left running would go on unattended: STOP aborts it.
+            raise UnitFault(f"homing did not finish within {timeout_s:g} s: {sup.stop_motion()}")
         if show and time.monotonic() - last_draw > 0.25:
             _draw(sup, joints)
             last_draw = time.monotonic()
@@ -122,10 +124,40 @@ def straightness_note(sup: Supervisor, joints: list[int]) -> str:
     )
 
 
+def check_homing(sup: Supervisor, joints: list[int], insertion_target: float | None) -> None:
+    """The unit's rules for the homing moves, where the unit knows where it is.
+
+    Homing moves every joint of the mask together, so a bent segment is not
+    straight before the stage moves: the stage's travel (its target, and the
+    verify excursion of up to verify_move_mm homing adds on a short move) must
+    not pull a segment that reads bent inside the sheath.
+    """
+    if insertion_target is None:
+        return
+    rules = UnitRules.from_supervisor(sup, bent_segments=())
+    rules.check_joint(INSERTION_JOINT, insertion_target)
+    homed = sup.status.homed_mask
+    if not homed >> INSERTION_JOINT & 1:
+        return  # where the stage is is not known until it is homed: nothing to compare
+    psi = measured_configuration(sup)
+    low = min(float(psi[6]), insertion_target)
+    if abs(insertion_target - float(psi[6])) < float(profile()["homing"]["verify_move_mm"]):
+        low -= float(profile()["homing"]["verify_move_mm"])
+    for s in range(3):
+        if all(homed >> j & 1 for j in range(3 * s, 3 * s + 3)):
+            continue
+        psi[2 * s] = math.pi / 2  # not homed: its bend is unknown, the unit's to judge
+    rules.check_stage_travel(psi, low)
+
+
 def run(args: argparse.Namespace) -> int:
     joints = parse_joints(args.joints)
+    positive("--homing-timeout", args.homing_timeout)
+    finite("--insertion-target", args.insertion_target)
     with connected(args, moves=True) as sup:
-        result = home(sup, joints, args.insertion_target, args.homing_timeout)
+        check_homing(sup, joints, args.insertion_target)
+        with stop_on_interrupt(sup):
+            result = home(sup, joints, args.insertion_target, args.homing_timeout)
         print(f"{'joint':<6} {'result':<8} {'offset mm':>11} {'pot-enc um':>11}")
         failed = False
         for j, h in result.items():

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 
 from turbot.cli.common import add_unit_arguments, connected
-from turbot.cli.motion import enabled, measured_configuration, stream
+from turbot.cli.motion import (
+    enabled,
+    measured_configuration,
+    read_rules,
+    stop_on_interrupt,
+    stream,
+)
 from turbot.exitcodes import ExitCode, UserError
 from turbot.tracking import compare
 from turbot.trajectories import BUILTIN, TrajectoryError, check, load
@@ -38,11 +44,17 @@ def run(args: argparse.Namespace) -> int:
             check(traj)
         except TrajectoryError as exc:
             raise UserError(f"not moving: {exc}", ExitCode.USAGE) from None
-    with connected(args, moves=True) as sup, enabled(sup):
+    with connected(args, moves=True) as sup:
         start = measured_configuration(sup)
-        full = traj.prepend_ramp(start)
-        print(f"streaming {full.duration_s:.1f} s at {args.rate:g} Hz", flush=True)
-        streamer = stream(sup, full, args.rate)
+        rules = read_rules(sup, traj.psi, start)
+        # A unit held on a soft limit reads a hair beyond it: start inside.
+        full = traj.prepend_ramp(rules.inside(start))
+        if not args.no_check:
+            # The whole stream, from where the unit is, against the unit's own rules.
+            rules.check_trajectory(full)
+        with enabled(sup), stop_on_interrupt(sup):
+            print(f"streaming {full.duration_s:.1f} s at {args.rate:g} Hz", flush=True)
+            streamer = stream(sup, full, args.rate, rules=rules)
         stats = compare(streamer.sent_t, streamer.sent_psi, sup.telemetry)
         s = streamer.stats
         print(

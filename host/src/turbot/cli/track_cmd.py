@@ -17,7 +17,8 @@ import time
 import numpy as np
 
 from turbot.cli.common import add_unit_arguments, connected
-from turbot.cli.motion import enabled, end_stream, measured_configuration
+from turbot.cli.motion import enabled, end_stream, measured_configuration, stop_on_interrupt
+from turbot.control.guard import LimitError, StreamGuard, UnitRules, positive
 from turbot.exitcodes import ExitCode, UserError
 from turbot.profile import param_by_name
 from turbot.supervisor import NodeState, SetpointStreamer, Supervisor
@@ -43,13 +44,23 @@ def register(sub: argparse._SubParsersAction) -> None:
 class CanUnit:
     """The teleoperation loop's unit (turbot.control.teleop.Unit) over CAN."""
 
-    def __init__(self, sup: Supervisor, streamer: SetpointStreamer) -> None:
+    def __init__(
+        self, sup: Supervisor, streamer: SetpointStreamer, guard: StreamGuard | None = None
+    ) -> None:
         self.sup = sup
         self.streamer = streamer
+        self.guard = guard
         self.sent_t: list[float] = []
         self.sent_psi: list[np.ndarray] = []
 
     def send_setpoint(self, psi: np.ndarray) -> None:
+        if self.guard is not None:
+            try:
+                self.guard.check(time.monotonic(), psi)  # the unit's rules, before it is sent
+            except LimitError as exc:
+                raise LimitError(
+                    f"{exc.limit}; teleoperation stopped: {self.sup.stop_motion()}", before=False
+                ) from None
         self.streamer.send_group(psi)
         self.sent_t.append(time.monotonic())
         self.sent_psi.append(np.array(psi, dtype=float))
@@ -82,17 +93,19 @@ def _master(spec: str, scale: float, duration_s: float):
 def run(args: argparse.Namespace) -> int:
     if not 50.0 <= args.rate <= 500.0:
         raise UserError(f"--rate {args.rate:g} outside 50-500 Hz", ExitCode.USAGE)
+    positive("--scale", args.scale)
     if not 0 < args.duration <= 3600:
         raise UserError(f"--duration {args.duration:g} outside (0, 3600] s", ExitCode.USAGE)
     from turbot.control.sources import FixedCamera
     from turbot.control.teleop import TeleopLoop
 
     master = _master(args.master, args.scale, args.duration)
-    with connected(args, moves=True) as sup, enabled(sup):
+    with connected(args, moves=True) as sup, enabled(sup), stop_on_interrupt(sup):
         # Lateness is judged against the unit's own watchdog, as configured.
         sup_watchdog_ms = sup.param("READ", param_by_name("watchdog_timeout_ms").id)
         streamer = SetpointStreamer(sup, args.rate)
-        unit = CanUnit(sup, streamer)
+        guard = StreamGuard(UnitRules.from_supervisor(sup), measured_configuration(sup))
+        unit = CanUnit(sup, streamer, guard)
         loop = TeleopLoop(unit, master, FixedCamera(), scale=args.scale, dt_s=1.0 / args.rate)
         loop.start()
         refusals = len(sup.refusals)

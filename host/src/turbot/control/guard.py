@@ -75,8 +75,9 @@ ReadParam = Callable[[str], float]
 class LimitError(UserError):
     """A motion the unit's rules forbid, refused before anything moves."""
 
-    def __init__(self, message: str) -> None:
-        super().__init__(message, ExitCode.USAGE)
+    def __init__(self, message: str, before: bool = True) -> None:
+        super().__init__(("not moving: " if before else "") + message, ExitCode.USAGE)
+        self.limit = message
 
 
 def finite(name: str, value: float | None, minimum: float | None = None) -> None:
@@ -357,24 +358,28 @@ class UnitRules:
         try:
             self.check_trajectory(traj)
         except LimitError as exc:
-            if not str(exc).startswith("SOFT_LIMIT"):
+            if not exc.limit.startswith("SOFT_LIMIT"):
                 raise
             s = segment - 1
             reach = self.reachable_bend_deg(s, float(goal[2 * s + 1]), goal)
             raise LimitError(
-                f"{exc}: segment {segment} reaches a bend of {reach:.1f} deg at delta "
+                f"{exc.limit}: segment {segment} reaches a bend of {reach:.1f} deg at delta "
                 f"{math.degrees(goal[2 * s + 1]):.1f} deg "
                 f"(theta {90 - reach:.1f}..{90 + reach:.1f})"
             ) from None
 
     def check_insertion_move(self, psi_now: np.ndarray, target_mm: float) -> None:
         """A jog of the stage from the measured configuration to target."""
-        q0 = float(psi_now[6])
-        lowest = min(q0, float(target_mm))
         self.check_joint(INSERTION_JOINT, float(target_mm))
-        if target_mm >= q0:
-            return  # extending never pulls a segment inside
-        for s, constrained in enumerate(constrained_segments(lowest, self.lengths_mm)):
+        self.check_stage_travel(psi_now, float(target_mm))
+
+    def check_stage_travel(self, psi_now: np.ndarray, lowest_mm: float) -> None:
+        """The stage retracting from the measured configuration down to lowest_mm
+        must not pull a bent segment inside (extending never does)."""
+        target_mm = lowest_mm
+        if lowest_mm >= float(psi_now[6]):
+            return
+        for s, constrained in enumerate(constrained_segments(lowest_mm, self.lengths_mm)):
             bend = abs(float(psi_now[2 * s]) - HALF_PI)
             if constrained and bend > MEASURED_STRAIGHT_RAD:
                 bound = segment_boundaries(self.lengths_mm)[s]
@@ -446,6 +451,28 @@ def _default(name: str) -> float:
 
 def speed_limit(joint: int) -> float:
     return float(joint_profile(joint)["max_speed_mm_s"])
+
+
+class StreamGuard:
+    """The rules for setpoints made up as they go (teleoperation): each new
+    setpoint against the previous one (the sheath rule between them, the joint
+    limits at it), before it is sent. Speeds and the settle time are the
+    resolved-rates loop's to keep (it plans with the sheath cases)."""
+
+    def __init__(self, rules: UnitRules, start_psi: np.ndarray, start_t_s: float = 0.0) -> None:
+        self.rules = rules
+        self.t = float(start_t_s)
+        self.psi = np.array(start_psi, dtype=float)
+
+    def check(self, t_s: float, psi: np.ndarray) -> None:
+        psi = np.asarray(psi, dtype=float)
+        self.rules.check_path(
+            np.array([self.t, max(float(t_s), self.t)]),
+            np.vstack([self.psi, psi]),
+            settle_s=0.0,
+            check_speed=False,
+        )
+        self.t, self.psi = float(t_s), psi.copy()
 
 
 def where_stopped(
