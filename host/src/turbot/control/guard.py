@@ -160,22 +160,20 @@ class UnitRules:
         h = float(self.nut_half_mm[joint])
         return -h + float(self.lambda_neg_mm[joint]), h - float(self.lambda_pos_mm[joint])
 
-    def _limit_words(self, joint: int, side: int) -> str:
+    def _limit_words(self, joint: int) -> str:
         lo, hi = self.command_limits(joint)
-        lam = self.lambda_pos_mm[joint] if side > 0 else self.lambda_neg_mm[joint]
-        sign = "+" if side > 0 else "-"
         return (
-            f"its soft limit {hi if side > 0 else lo:+.3f} mm (stroke/2 - margin "
-            f"{self.nut_half_mm[joint]:.3f}, lambda{sign} {lam:.3f} from {self.source})"
+            f"its soft limits [{lo:+.3f}, {hi:+.3f}] mm (stroke/2 - margin "
+            f"{self.nut_half_mm[joint]:.3f}, compensation lambda- {self.lambda_neg_mm[joint]:.3f} "
+            f"/ lambda+ {self.lambda_pos_mm[joint]:.3f}, from {self.source})"
         )
 
     def check_joint(self, joint: int, target_mm: float, when: str = "") -> None:
         lo, hi = self.command_limits(joint)
         if target_mm > hi + LIMIT_EPS_MM or target_mm < lo - LIMIT_EPS_MM:
-            side = 1 if target_mm > hi else -1
             raise LimitError(
                 f"SOFT_LIMIT{when}: {JOINT_NAMES[joint]} would go to {target_mm:+.3f} mm, "
-                f"beyond {self._limit_words(joint, side)}"
+                f"outside {self._limit_words(joint)}"
             )
 
     # --- the joint map ----------------------------------------------------------------
@@ -341,7 +339,7 @@ class UnitRules:
             )
             raise LimitError(
                 f"the unit's {JOINT_NAMES[j]} reads {q[j]:+.3f} mm through the joint map, "
-                f"{over * 1e3:.0f} um beyond {self._limit_words(j, 1 if q[j] > 0 else -1)}"
+                f"{over * 1e3:.0f} um outside {self._limit_words(j)}"
             )
         lo_c, hi_c = 0.0, 1.0
         for _ in range(40):
@@ -392,7 +390,13 @@ class UnitRules:
                 )
 
     def check_backbone_jog(self, q_now: np.ndarray, joint: int, target_mm: float) -> None:
-        """A jog of one backbone joint from the measured joints q_now (10,)."""
+        """A jog of one backbone joint from the measured joints q_now (10,).
+
+        In a segment whose base is inside the sheath, a jog is allowed when it
+        does not increase the segment's bend (as the unit's estimate fits it),
+        or when it takes the joint towards its straight position (0) without
+        passing it: jogging the backbones of a segment left off any
+        configuration back to 0 one by one is how it is straightened."""
         self.check_joint(joint, float(target_mm))
         q_new = np.array(q_now, dtype=float)
         q_new[joint] = target_mm
@@ -404,7 +408,9 @@ class UnitRules:
                 continue
             before = self.joint_bend_rad(q_now, s)
             after = self.joint_bend_rad(q_new, s)
-            if after > MEASURED_STRAIGHT_RAD and after > before + 1e-9:
+            now = float(q_now[joint])
+            towards_straight = abs(target_mm) <= abs(now) and target_mm * now >= 0.0
+            if after > MEASURED_STRAIGHT_RAD and after > before + 1e-9 and not towards_straight:
                 bound = segment_boundaries(self.lengths_mm)[s]
                 raise LimitError(
                     f"SHEATH_INTERLOCK: {JOINT_NAMES[joint]} to {target_mm:+.3f} mm would bend "
