@@ -44,6 +44,9 @@ def connected(
     first checks that the unit was built from this host's profile and
     parameter table (Supervisor.check_identity; ProfileMismatch, exit code 8).
     """
+    timeout = getattr(args, "timeout", 1.0)
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise UserError(f"--timeout {timeout:g}: seconds, greater than 0", ExitCode.USAGE)
     if not 1 <= args.node_id <= 63:
         raise UserError(f"--node-id {args.node_id} outside 1..63", ExitCode.USAGE)
     realtime(getattr(args, "rt_priority", None), apply=not passive)

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 from turbot.cli.common import add_unit_arguments, connected
-from turbot.exitcodes import ExitCode
+from turbot.exitcodes import ExitCode, UserError
 
 COMMANDS = {
     "enable": ("START", "enable and hold the session; Ctrl-C (or --for) disables again"),
@@ -56,6 +57,9 @@ def run_estop(args: argparse.Namespace) -> int:
 
 def run_node(args: argparse.Namespace) -> int:
     command = COMMANDS[args.node_command][0]
+    hold_s = getattr(args, "hold_s", None)
+    if hold_s is not None and not (math.isfinite(hold_s) and hold_s > 0):
+        raise UserError(f"--for {hold_s:g}: seconds, greater than 0", ExitCode.USAGE)
     with connected(args) as sup:
         result = sup.node_control(command)
         state = sup.codec.choices("COMMAND_RESULT", "state").get(int(result["state"]), "?")

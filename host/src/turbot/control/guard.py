@@ -264,6 +264,8 @@ class UnitRules:
                 lowest = min(qins[a], qins[k])
                 if not lowest < bounds[s]:
                     continue
+                if straight[a] and straight[k] and qins[k] >= qins[a] - 1e-9:
+                    continue  # straight, and the stage does not retract
                 if straight[a] and straight[k]:
                     # Straight now: was it straight (commanded) for settle_s before?
                     # From the sample whose interval holds the window's start.
@@ -432,14 +434,28 @@ class UnitRules:
         return math.hypot(a, b) / kappa
 
 
-def snap_straight(psi: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
-    """A measured configuration (7,) with every segment that reads straight
-    (within MEASURED_STRAIGHT_RAD) set exactly straight, except ``keep``: sent
-    back as measured, a few 1e-4 rad would be a bend inside the sheath."""
+def snap_straight(
+    psi: np.ndarray,
+    keep: Sequence[int] = (),
+    lengths_mm: Sequence[float] | None = None,
+) -> np.ndarray:
+    """A measured configuration (7,) as the unit holds it, to stream from.
+
+    Every segment that reads straight (within MEASURED_STRAIGHT_RAD) is set
+    exactly straight, except ``keep``; and an insertion that reads a hair
+    (INSERTION_SNAP_MM, the stage's hold error) inside a segment boundary of
+    the sheath is set on it. Sent back as measured, either would be a bend
+    inside the sheath to the unit's interlock (the unit holds the boundary
+    it was sent to: a stage parked on the sheath's face with a bent segment)."""
+    from turbot.trajectories import INSERTION_SNAP_MM
+
     out = np.array(psi, dtype=float)
     for s in range(3):
         if s not in keep and abs(out[2 * s] - HALF_PI) <= MEASURED_STRAIGHT_RAD:
             out[2 * s] = HALF_PI
+    for b in segment_boundaries(lengths_mm or segment_lengths_mm()):
+        if b - INSERTION_SNAP_MM <= out[6] < b:
+            out[6] = b
     return out
 
 
