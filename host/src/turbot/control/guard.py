@@ -322,7 +322,7 @@ class UnitRules:
             p = psi.copy()
             p[0:6:2] = HALF_PI + c * (psi[0:6:2] - HALF_PI)
             q = self.joints(p)[0]
-            worst = 0.0
+            worst = -math.inf
             for j in range(INSERTION_JOINT):
                 lo, hi = self.command_limits(j)
                 worst = max(worst, q[j] - hi, lo - q[j])
@@ -346,7 +346,7 @@ class UnitRules:
         lo_c, hi_c = 0.0, 1.0
         for _ in range(40):
             mid = 0.5 * (lo_c + hi_c)
-            lo_c, hi_c = (mid, hi_c) if excess(mid) <= -LIMIT_EPS_MM else (lo_c, mid)
+            lo_c, hi_c = (mid, hi_c) if excess(mid) <= 0.0 else (lo_c, mid)
         out = psi.copy()
         out[0:6:2] = HALF_PI + lo_c * (psi[0:6:2] - HALF_PI)
         return out
