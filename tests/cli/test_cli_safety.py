@@ -287,7 +287,11 @@ def status_q_ins(sim) -> float:
 
 def test_ctrl_c_during_homing_stops_the_homing(sim):
     proc = _popen(sim, "home")
-    _, err = _interrupt_when(proc, lambda: status(sim)["state"] == "HOMING")
+    assert proc.stdout is not None
+    line = proc.stdout.readline()  # the first progress line: the unit is HOMING
+    assert line.startswith("homing: "), line
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
     assert proc.returncode == ExitCode.INTERRUPTED, err
     assert "turbot home: interrupted: STOP sent, the unit is " in err, err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err

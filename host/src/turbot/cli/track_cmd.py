@@ -96,41 +96,48 @@ def run(args: argparse.Namespace) -> int:
     positive("--scale", args.scale)
     if not 0 < args.duration <= 3600:
         raise UserError(f"--duration {args.duration:g} outside (0, 3600] s", ExitCode.USAGE)
+
+    master = _master(args.master, args.scale, args.duration)
+    with connected(args, moves=True) as sup:
+        rules = UnitRules.from_supervisor(sup)  # read before the drives are enabled
+        with enabled(sup), stop_on_interrupt(sup):
+            return _track(args, sup, master, rules)
+
+
+def _track(args: argparse.Namespace, sup: Supervisor, master, rules: UnitRules) -> int:
     from turbot.control.sources import FixedCamera
     from turbot.control.teleop import TeleopLoop
 
-    master = _master(args.master, args.scale, args.duration)
-    with connected(args, moves=True) as sup, enabled(sup), stop_on_interrupt(sup):
-        # Lateness is judged against the unit's own watchdog, as configured.
-        sup_watchdog_ms = sup.param("READ", param_by_name("watchdog_timeout_ms").id)
-        streamer = SetpointStreamer(sup, args.rate)
-        guard = StreamGuard(UnitRules.from_supervisor(sup), measured_configuration(sup))
-        unit = CanUnit(sup, streamer, guard)
-        loop = TeleopLoop(unit, master, FixedCamera(), scale=args.scale, dt_s=1.0 / args.rate)
-        loop.start()
-        refusals = len(sup.refusals)
-        cases: set[int] = set()
-        start = time.monotonic()
-        k = 0
-        lateness_s: list[float] = []
-        while k * streamer.period_s < args.duration:
-            deadline = start + k * streamer.period_s
-            now = time.monotonic()
-            if now < deadline:
-                time.sleep(deadline - now)
-            lateness_s.append(time.monotonic() - deadline)
-            if sup.status.state != NodeState.ENABLED or len(sup.refusals) > refusals:
-                break
-            step = loop.step(now_s=k * streamer.period_s)
-            cases.add(int(step.case))
-            k += 1
-        if sup.status.state == NodeState.ENABLED and len(sup.refusals) == refusals:
-            final = unit.sent_psi[-1] if unit.sent_psi else measured_configuration(sup)
-            for _ in range(int(0.3 * args.rate)):  # hold, then end the stream deliberately
-                unit.send_setpoint(final)
-                time.sleep(streamer.period_s)
-        end_stream(sup, refusals, "teleoperation setpoint", "during teleoperation")
-        stats = compare(unit.sent_t, unit.sent_psi, sup.telemetry)
+    # Lateness is judged against the unit's own watchdog, as configured.
+    sup_watchdog_ms = sup.param("READ", param_by_name("watchdog_timeout_ms").id)
+    streamer = SetpointStreamer(sup, args.rate)
+    guard = StreamGuard(rules, measured_configuration(sup))
+    unit = CanUnit(sup, streamer, guard)
+    loop = TeleopLoop(unit, master, FixedCamera(), scale=args.scale, dt_s=1.0 / args.rate)
+    loop.start()
+    refusals = len(sup.refusals)
+    cases: set[int] = set()
+    start = time.monotonic()
+    k = 0
+    lateness_s: list[float] = []
+    while k * streamer.period_s < args.duration:
+        deadline = start + k * streamer.period_s
+        now = time.monotonic()
+        if now < deadline:
+            time.sleep(deadline - now)
+        lateness_s.append(time.monotonic() - deadline)
+        if sup.status.state != NodeState.ENABLED or len(sup.refusals) > refusals:
+            break
+        step = loop.step(now_s=k * streamer.period_s)
+        cases.add(int(step.case))
+        k += 1
+    if sup.status.state == NodeState.ENABLED and len(sup.refusals) == refusals:
+        final = unit.sent_psi[-1] if unit.sent_psi else measured_configuration(sup)
+        for _ in range(int(0.3 * args.rate)):  # hold, then end the stream deliberately
+            unit.send_setpoint(final)
+            time.sleep(streamer.period_s)
+    end_stream(sup, refusals, "teleoperation setpoint", "during teleoperation")
+    stats = compare(unit.sent_t, unit.sent_psi, sup.telemetry)
     roman = {1: "I", 2: "II", 3: "III", 4: "IV"}
     print(
         f"teleoperation: {k} steps at {args.rate:g} Hz, sheath cases "
