@@ -49,7 +49,6 @@ from turbot.profile import (
     JOINT_COUNT,
     JOINT_NAMES,
     joint_limits_mm,
-    joint_profile,
     segment_lengths_mm,
 )
 
@@ -469,10 +468,6 @@ def _default(name: str) -> float:
     from turbot.profile import param_by_name
 
     return param_by_name(name).default
-
-
-def speed_limit(joint: int) -> float:
-    return float(joint_profile(joint)["max_speed_mm_s"])
 
 
 class StreamGuard:
