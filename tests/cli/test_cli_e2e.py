@@ -159,6 +159,9 @@ def test_a_host_with_another_profile_refuses_to_move(sim, tmp_path: Path):
 
 
 def test_jog_joint_segment_insertion(sim):
+    # Homing may leave the stage tens of um inside the sheath, where segment 1 must
+    # stay straight (the host refuses a backbone jog that bends it): out first.
+    assert turbot(sim, "jog", "--insertion", "0").returncode == 0
     p = turbot(sim, "jog", "--joint", "1", "--by", "0.25")
     assert p.returncode == 0, p.stderr
     target = float(p.stdout.split("q12 at ")[1].split(" mm")[0])

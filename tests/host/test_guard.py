@@ -123,6 +123,8 @@ def test_insertion_and_backbone_jogs_inside_the_sheath():
     q[9] = -5.0
     with pytest.raises(LimitError, match=r"q11 to -0\.600 mm would bend segment 1 to 13\.3 deg"):
         r.check_backbone_jog(q, 0, -0.6)
+    q[9] = -0.004  # held on the sheath's face, read a hair inside: free
+    r.check_backbone_jog(q, 0, -0.6)
     q[9] = -20.0  # segment 2's base inside; a q21 jog bends segments 2 and 3
     with pytest.raises(LimitError, match="segment 2"):
         r.check_backbone_jog(q, 3, 0.5)

@@ -66,6 +66,7 @@ MEASURED_STRAIGHT_RAD = 1e-3
 LIMIT_EPS_MM = 1e-6
 # A unit holding on a limit reads up to this beyond it (hold error, quantisation).
 HOLD_TOL_MM = 0.01
+STRAIGHT_PSI = np.array([HALF_PI, 0.0, HALF_PI, 0.0, HALF_PI, 0.0, 0.0])
 BACKBONE_ANGLES = np.array([0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0])
 
 ReadParam = Callable[[str], float]
@@ -370,7 +371,8 @@ class UnitRules:
     def check_insertion_move(self, psi_now: np.ndarray, target_mm: float) -> None:
         """A jog of the stage from the measured configuration to target."""
         self.check_joint(INSERTION_JOINT, float(target_mm))
-        self.check_stage_travel(psi_now, float(target_mm))
+        # The stage held on a boundary reads a hair either side of it.
+        self.check_stage_travel(snap_straight(psi_now, keep=(0, 1, 2)), float(target_mm))
 
     def check_stage_travel(self, psi_now: np.ndarray, lowest_mm: float) -> None:
         """The stage retracting from the measured configuration down to lowest_mm
@@ -403,7 +405,9 @@ class UnitRules:
         q_new[joint] = target_mm
         segment = joint // 3
         affected = (segment,) if segment != 1 else (1, 2)
-        constrained = constrained_segments(float(q_now[INSERTION_JOINT]), self.lengths_mm)
+        # The stage held on a boundary reads a hair either side of it.
+        q_ins = float(snap_straight(np.r_[STRAIGHT_PSI[:6], q_now[INSERTION_JOINT]])[6])
+        constrained = constrained_segments(q_ins, self.lengths_mm)
         for s in affected:
             if not constrained[s]:
                 continue
