@@ -167,3 +167,11 @@ def test_where_stopped_says_how_to_get_off_the_limit():
     assert "turbot jog --segment 2 --theta 90" in text
     text = where_stopped(q, psi(60.0, -1.0), "SHEATH_INTERLOCK", 1)
     assert "turbot jog --segment 1 --theta 90, or turbot jog --insertion 0" in text
+
+
+def test_the_stage_may_outrun_its_speed_only_with_the_robot_straight():
+    r = UnitRules.from_profile()
+    t = np.array([0.0, 1.0])
+    r.check_path(t, np.vstack([psi(90.0, 0.0), psi(90.0, 20.0)]))  # 20 mm/s, straight
+    with pytest.raises(LimitError, match=r"SPEED_LIMIT at t = 0\.00 s: q_ins"):
+        r.check_path(t, np.vstack([psi(60.0, 0.0), psi(60.0, 20.0)]))

@@ -27,7 +27,8 @@ so a motion command is refused whole, before its first frame:
   out.
 * **Speeds**: a trajectory faster than a joint's ``max_speed_mm_s`` (read
   from the unit) is not followed in time by the unit's shaper, which breaks
-  the timing the sheath rule relies on.
+  the timing the sheath rule relies on (the stage's speed is checked where a
+  segment is bent: a straight robot whose stage lags only tracks late).
 
 Refusals are :class:`LimitError` (a UserError, exit code 2) with one line
 naming the limit and, where there is one, the command that moves off it.
@@ -237,6 +238,10 @@ class UnitRules:
             with np.errstate(divide="ignore", invalid="ignore"):
                 v = np.where(dt[:, None] > 0, dq / dt[:, None], np.where(dq > 1e-9, np.inf, 0.0))
             over = v > self.max_speed_mm_s[None, :] * (1 + 1e-6)
+            # A stage that lags a straight robot breaks no rule (it only tracks
+            # late); with a segment bent, it bends or retracts at the wrong place.
+            bent = np.abs(psi[:, 0:6:2] - HALF_PI) > BENT_RAD
+            over[:, INSERTION_JOINT] &= np.any(bent[:-1] | bent[1:], axis=1)
             if np.any(over):
                 k, j = (int(x[0]) for x in np.nonzero(over))
                 raise LimitError(
