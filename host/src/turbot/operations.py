@@ -62,9 +62,8 @@ def home(
         if state in (NodeState.FAULT, NodeState.ESTOP):
             break
         if clock.now() - start > timeout_s:
-            raise UnitFault(
-                f"homing did not finish within {timeout_s:g} s (unit {sup.state_name()})"
-            )
+            # Homing left running would go on unattended: STOP aborts it.
+            raise UnitFault(f"homing did not finish within {timeout_s:g} s: {sup.stop_motion()}")
         if progress is not None and clock.now() - last_draw > 0.25:
             progress(sup, joints)
             last_draw = clock.now()
