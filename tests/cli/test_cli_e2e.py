@@ -364,6 +364,25 @@ def test_enable_disable_estop_clear(sim):
     assert p.returncode == 0, p.stderr
 
 
+def test_safety_parameters_change_in_preop_only(sim):
+    # Homed (drives on): refused, with the way to do it.
+    p = turbot(sim, "config", "set", "pid_kd[3]", "2")
+    assert_user_error(p, ExitCode.REFUSED, "`turbot preop`")
+    p = turbot(sim, "config", "get", "pid_kd[3]")
+    assert p.returncode == 0, p.stderr
+    before = p.stdout.split("=")[1].split()[0]
+    p = turbot(sim, "preop")
+    assert p.returncode == 0 and "preop: ok, unit is PREOP" in p.stdout, p.stdout + p.stderr
+    p = turbot(sim, "config", "set", "pid_kd[3]", "2")
+    assert p.returncode == 0 and "pid_kd[3] = 2" in p.stdout, p.stdout + p.stderr
+    assert turbot(sim, "config", "set", "pid_kd[3]", before).returncode == 0
+    # PREOP forgot homing: motion is refused until the unit is homed again.
+    p = turbot(sim, "jog", "--joint", "0", "--by", "0.1")
+    assert_user_error(p, ExitCode.REFUSED, "home it first")
+    p = turbot(sim, "home", timeout=60)
+    assert p.returncode == 0, p.stdout + p.stderr
+
+
 def test_no_unit_on_the_bus():
     import sim_can.launch
 

@@ -36,6 +36,11 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("estop", "node_cmd", "emergency stop: motors off at once"),
     ("enable", "node_cmd", "enable and hold the session; Ctrl-C (or --for) disables again"),
     ("disable", "node_cmd", "stop motion and hold (ENABLED -> READY)"),
+    (
+        "preop",
+        "node_cmd",
+        "drives off, homing forgotten (READY -> PREOP): where safety parameters may change",
+    ),
     ("clear-faults", "node_cmd", "clear latched faults (FAULT -> READY or PREOP)"),
     ("release-estop", "node_cmd", "release the e-stop (ESTOP -> FAULT, then clear-faults)"),
     ("config", "config_cmd", "read and write the unit's parameters"),

@@ -72,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
         return int(ExitCode.OK)
     selected: list[Param] = []
     restore: dict[str, float] = {}
+    param: Param | None = None
+    skipped: list[str] = []
     if args.op == "get":
         selected = _select(args.names)
     elif args.op == "set":
@@ -104,6 +106,31 @@ def run(args: argparse.Namespace) -> int:
                 param_by_name(name).check(value)
             except (KeyError, ValueError) as exc:
                 raise UserError(f"{args.file}: {exc.args[0]}", ExitCode.USAGE) from None
+    from turbot.supervisor import Refused
+
+    try:
+        _run_op(args, selected, param, restore, skipped)
+    except Refused as exc:
+        if exc.name != "WRONG_STATE" or args.op not in ("set", "restore", "defaults"):
+            raise
+        # Safety parameters (gains, timeouts, accelerations, trips) are fixed
+        # while the drives are on; kappa, LOAD, SAVE, DEFAULTS while moving.
+        raise UserError(
+            f"{exc}: safety parameters change only with the drives off "
+            "(`turbot preop`, which forgets homing; then `turbot home`), "
+            "the others not while the unit is ENABLED or HOMING",
+            exc.code,
+        ) from None
+    return int(ExitCode.OK)
+
+
+def _run_op(
+    args: argparse.Namespace,
+    selected: list[Param],
+    param: Param | None,
+    restore: dict[str, float],
+    skipped: list[str],
+) -> None:
     with connected(args) as sup:
         if args.op == "get":
             for p in selected:
@@ -140,4 +167,3 @@ def run(args: argparse.Namespace) -> int:
         elif args.op == "defaults":
             sup.param("DEFAULTS", 0)
             print("defaults loaded (not saved)")
-    return int(ExitCode.OK)

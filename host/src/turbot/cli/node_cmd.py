@@ -11,6 +11,10 @@ from turbot.exitcodes import ExitCode, UserError
 COMMANDS = {
     "enable": ("START", "enable and hold the session; Ctrl-C (or --for) disables again"),
     "disable": ("STOP", "stop motion and hold (ENABLED -> READY)"),
+    "preop": (
+        "ENTER_PREOP",
+        "drives off, homing forgotten (READY -> PREOP): where safety parameters may change",
+    ),
     "clear-faults": ("CLEAR_FAULTS", "clear latched faults (FAULT -> READY or PREOP)"),
     "release-estop": ("ESTOP_RELEASE", "release the e-stop (ESTOP -> FAULT, then clear-faults)"),
 }
