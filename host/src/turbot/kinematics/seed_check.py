@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -278,13 +277,3 @@ def format_table(rows: list[Row]) -> str:
     lines = [head, "-" * len(head)]
     lines += [f"{r.quantity:<{w0}} | {r.ours:>{w1}} | {r.seed:>{w2}} | {r.note}" for r in rows]
     return "\n".join(lines)
-
-
-def main() -> None:
-    t0 = time.perf_counter()
-    print(format_table(all_rows()))
-    print(f"\n(run time {time.perf_counter() - t0:.1f} s)")
-
-
-if __name__ == "__main__":
-    main()
