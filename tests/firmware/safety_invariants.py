@@ -13,8 +13,10 @@ the test suite (tests/firmware/test_safety_invariants.py) and
   sequence starts from a snapshot of it (restored in about 1 ms, where
   homing takes 2.7 s of simulated time).
 - :class:`Session`: one sequence: every host command the unit knows, sent as
-  encoded DBC frames, the answers to every command frame checked (exactly one,
-  with a known code), and the oracle stepped tick by tick in between.
+  encoded DBC frames by a raw driver of its own (frame_driver.py: a rogue
+  host may send anything), the answers to every command frame checked
+  (exactly one, with a known code), and the oracle stepped tick by tick in
+  between.
 - :class:`SafetyMachine`: the Hypothesis state machine over a Session.
 - :func:`replay`: a recorded sequence, deterministically (regression cases).
 """
@@ -27,6 +29,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from frame_driver import FrameDriver
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule
@@ -72,21 +75,25 @@ class Rig:
 
     seed: int = 11
     unit: sil.SilUnit = field(init=False)
-    snapshots: dict[str, Any] = field(init=False, default_factory=dict)
+    host: FrameDriver = field(init=False)
+    # name -> (the unit's snapshot, the host's E2E counters then)
+    snapshots: dict[str, tuple[Any, dict[str, int]]] = field(init=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         # The stage starts 2 mm out of the sheath, the backbones off centre:
         # homing has something to find.
         u = sil.SilUnit(seed=self.seed, initial_backbone_mm=[0.3, -0.2, 0.1] * 3 + [2.0])
-        u.heartbeat_period_ticks = 0
         self.unit = u
-        self.snapshots["preop"] = u.snapshot()
-        u.send("HOMING_COMMAND", joint_mask=0x3FF, insertion_target_valid=0, insertion_target_mm=0)
+        self.host = FrameDriver(u)
+        self.snapshots["preop"] = (u.snapshot(), self.host.counters())
+        self.host.send(
+            "HOMING_COMMAND", joint_mask=0x3FF, insertion_target_valid=0, insertion_target_mm=0
+        )
         u.step(2)
         if not u.step_until(lambda x: x.state != "HOMING", 8.0) or u.state != "READY":
             raise RuntimeError(f"the rig did not home: {u.state} {u.faults()}")
         u.recv()
-        self.snapshots["ready"] = u.snapshot()
+        self.snapshots["ready"] = (u.snapshot(), self.host.counters())
 
     def session(self, start: str) -> Session:
         return Session(self, start)
@@ -107,14 +114,19 @@ class Session:
 
     def __init__(self, owner: Rig, start: str) -> None:
         u = owner.unit
-        u.restore(owner.snapshots["preop" if start == "preop" else "ready"])
+        snap, counters = owner.snapshots["preop" if start == "preop" else "ready"]
+        u.restore(snap)
+        owner.host.set_counters(counters)
         self.u = u
+        self.host = owner.host
         self.limits = u.default_limits()
         self.watch = u.new_watch()
-        self.codes = set(u.codec.choices("COMMAND_RESULT", "result"))
-        self.node_values = {v: k for k, v in u.codec.choices("NODE_CONTROL", "command").items()}
-        self.result_id = u.codec.frame_id("COMMAND_RESULT")
-        self.param_response_id = u.codec.frame_id("PARAM_RESPONSE")
+        self.codes = set(self.host.codec.choices("COMMAND_RESULT", "result"))
+        self.node_values = {
+            v: k for k, v in self.host.codec.choices("NODE_CONTROL", "command").items()
+        }
+        self.result_id = self.host.codec.frame_id("COMMAND_RESULT")
+        self.param_response_id = self.host.codec.frame_id("PARAM_RESPONSE")
         self.answers: list[tuple[int, dict[str, Any]]] = []
         self.heartbeats = False
         self.session_id = 1
@@ -129,10 +141,9 @@ class Session:
     # ---------------------------------------------------------- ticks --
     def _drain(self) -> None:
         u = self.u
-        while (frame := u.take_sent()) is not None:
-            frame_id, data = frame
+        for frame_id, data in u.take_sent():
             if frame_id in (self.result_id, self.param_response_id):
-                decoded = u.codec.decode(frame_id, data, check_e2e=False)
+                decoded = self.host.codec.decode(frame_id, data, check_e2e=False)
                 self.answers.append((frame_id, decoded.signals))
 
     def _raise(self, v: Any) -> None:
@@ -163,7 +174,7 @@ class Session:
                 self._send_heartbeat()
 
     def _send_heartbeat(self) -> None:
-        self.u.send("HOST_HEARTBEAT", host_state=1, session_id=self.session_id)
+        self.host.send("HOST_HEARTBEAT", host_state=1, session_id=self.session_id)
         self.next_heartbeat = self.u.ticks + HEARTBEAT_PERIOD_TICKS
 
     def _check_free_answers(self) -> None:
@@ -178,7 +189,7 @@ class Session:
         u = self.u
         self._drain()
         self._check_free_answers()
-        frame_id, data = u.send(name, **signals)
+        frame_id, data = self.host.send(name, **signals)
         counter = data[1]
         fn = function_of(frame_id)
         self.watch.grace = 1 if motion else 0
@@ -243,7 +254,7 @@ class Session:
             p = [a + (b - a) * f for a, b in zip(start, goal, strict=True)]
             self._drain()
             self._check_free_answers()
-            c = u.send_group(p[0:6:2], p[1:6:2], p[6], period_ms=period_ms)
+            c = self.host.send_group(p[0:6:2], p[1:6:2], p[6], period_ms=period_ms)
             self.watch.grace = 1
             _, v = u.step_checked(1, self.limits, self.watch)
             self._drain()
@@ -308,12 +319,12 @@ class Session:
 
     def param(self, op: str, param_id: int = 0, value: float = 0.0) -> int:
         self.log.append(("param", dict(op=op, param_id=param_id, value=value)))
-        ops = {v: k for k, v in self.u.codec.choices("PARAM_REQUEST", "op").items()}
+        ops = {v: k for k, v in self.host.codec.choices("PARAM_REQUEST", "op").items()}
         return self._command("PARAM_REQUEST", op=ops[op], param_id=param_id, value=value)
 
     def estop(self) -> None:
         self.log.append(("estop", {}))
-        self.u.estop()
+        self.host.estop()
         self.watch.estop_armed = 1
         self.watch.estop_tick = self.u.ticks + 1
         self.tick(1)

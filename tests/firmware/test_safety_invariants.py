@@ -103,7 +103,7 @@ def test_a_restored_snapshot_replays_exactly() -> None:
 def test_a_snapshot_restores_only_into_its_own_instance() -> None:
     other = sil.SilUnit(seed=2)
     with pytest.raises(ValueError, match="another instance"):
-        other.restore(si.rig().snapshots["ready"])
+        other.restore(si.rig().snapshots["ready"][0])
     assert other.state == "PREOP"
 
 

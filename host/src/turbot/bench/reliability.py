@@ -160,7 +160,10 @@ def _sil_figures(out: Path, figures: dict[str, float]) -> None:
 
 def _invariant_machine():
     """tests/firmware/safety_invariants.py: the test suite's state machine."""
-    path = repo_root() / "tests" / "firmware" / "safety_invariants.py"
+    here = repo_root() / "tests" / "firmware"
+    path = here / "safety_invariants.py"
+    if str(here) not in sys.path:  # its sibling frame_driver.py
+        sys.path.insert(0, str(here))
     spec = importlib.util.spec_from_file_location("safety_invariants", path)
     if spec is None or spec.loader is None:
         raise FileNotFoundError(path)
