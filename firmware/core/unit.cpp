@@ -487,8 +487,12 @@ void Unit::set_power(bool on) {
 }
 
 void Unit::hold_here() {
-  for (JointLoop& jl : joints_) {
-    jl.hold_mm = jl.shaper.position_mm();
+  // Where each joint comes to rest, not where it is: a joint still braking
+  // (START or a hold entered during a stop) would otherwise overshoot the
+  // hold point and come back to it, a motion after the stop.
+  for (int j = 0; j < kJoints; ++j) {
+    JointLoop& jl = joints_[j];
+    jl.hold_mm = stop_point_mm(j);
     jl.source = SetpointSource::kHold;
   }
 }

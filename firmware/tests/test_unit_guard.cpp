@@ -303,6 +303,32 @@ void test_stop_uses_the_profile_deceleration() {
   check_clean(w);
 }
 
+void test_start_during_a_stop_holds_at_its_stopping_point() {
+  // STOP while the stage runs, START one tick later (the stop still
+  // braking): the stage comes to rest where the stop would have put it,
+  // without overshooting it and coming back (no motion after the stop).
+  Watch w;
+  auto r = enabled();
+  r->inject(r->jog(9, 50.0f));
+  run(*r, 400, w);
+  const float v0 = r->unit.setpoint_velocity_mm_s(9);
+  CHECK(v0 > 9.0f);
+  const float expect = MotionGuard::stopping_point_mm(9, r->unit.setpoint_mm(9), v0, 0.001f);
+  r->inject(r->node_control(TURBOT_CAN_NODE_CONTROL_COMMAND_STOP_CHOICE));
+  run(*r, 1, w);
+  r->inject(r->node_control(TURBOT_CAN_NODE_CONTROL_COMMAND_START_CHOICE));
+  int reversals = 0;
+  for (int i = 0; i < 600; ++i) {
+    run(*r, 1, w);
+    if (r->unit.setpoint_velocity_mm_s(9) < 0.0f) ++reversals;
+  }
+  CHECK(r->unit.state() == NodeState::kEnabled);
+  CHECK_EQ(reversals, 0);
+  CHECK_NEAR(r->unit.setpoint_mm(9), expect, 0.02f);  // one tick of 10 mm/s either way
+  CHECK(r->unit.setpoint_velocity_mm_s(9) == 0.0f);
+  check_clean(w);
+}
+
 void test_slow_acceleration_still_stops_fast() {
   // A low max_accel written in PREOP (legal there) shapes the motion, not the
   // stop: STOP, the setpoint watchdog and HOST_LOST brake at the profile's.
@@ -488,6 +514,7 @@ int main() {
   test_one_group_retracting_faster_than_straightening();
   test_bend_while_the_stage_still_retracts();
   test_stop_uses_the_profile_deceleration();
+  test_start_during_a_stop_holds_at_its_stopping_point();
   test_slow_acceleration_still_stops_fast();
   test_safety_parameters_refused_while_drives_on();
   test_load_never_moves_a_nut_past_its_limit();

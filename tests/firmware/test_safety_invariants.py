@@ -4,9 +4,6 @@ stateful testing), every invariant judged at every tick by the SIL's oracle
 drives them), plus the shrunk sequences that broke them, kept as regression
 cases.
 
-Invariants today's core is known to break are xfail(strict=True): each case
-passes, and so fails here as XPASS, once the core's motion guard holds it.
-
 TURBOT_INVARIANT_EXAMPLES=N runs N sequences instead of the CI bound.
 """
 
@@ -33,19 +30,10 @@ BENT_60 = HP - math.radians(60)
 EXAMPLES = int(os.environ.get("TURBOT_INVARIANT_EXAMPLES", "50"))
 STEPS = 25
 
-# Invariant classes today's core breaks (the cases below show how).
-KNOWN_VIOLATED = {
-    "SHEATH_FORCED",
-    "SHEATH_TRUE",
-    "SOFT_LIMIT",
-    "STOP_DISTANCE",
-    "MOVED_AFTER_STOP",
-}
-GUARD_MISSING = (
-    "the core has no single motion guard yet: the sheath, soft limits on the "
-    "compensated command and the stop deceleration are checked only on some paths, "
-    "and safety parameters are accepted while the drives are on"
-)
+# Invariant classes the CI random test lets end a sequence quietly: none (every
+# invariant is checked; a class goes here only with a regression case below
+# that shows how the core breaks it).
+KNOWN_VIOLATED: set[str] = set()
 
 
 def group(theta1: float, q_ins: float, groups: int) -> tuple[str, dict]:
@@ -174,10 +162,9 @@ def _machine(record_only: bool):
     return machine
 
 
-def test_random_sequences_hold_the_invariants_the_core_keeps() -> None:
-    """E-stop, no motion before homing, finite commands and an answer with a
-    known code to every command frame: never broken. Sequences that break a
-    KNOWN_VIOLATED invariant end there (counted, see the test below)."""
+def test_random_sequences_hold_the_invariants() -> None:
+    """Every invariant and an answer with a known code to every command frame:
+    never broken (a KNOWN_VIOLATED class would end its sequence quietly)."""
     machine = _machine(record_only=True)
     run_state_machine_as_test(machine, settings=si.machine_settings(EXAMPLES, STEPS, shrink=False))
     others = [v for v in machine.violations if v.invariant not in KNOWN_VIOLATED]
@@ -205,7 +192,8 @@ def test_random_sequences_hold_every_invariant() -> None:
 # ------------------------------------------- shrunk regression cases --
 
 # Sequences Hypothesis found and shrank (or the reported misuse it
-# rediscovered), replayed deterministically from the homed, enabled unit.
+# rediscovered), replayed deterministically from the homed, enabled unit;
+# each with the invariant it broke before the core's motion guard.
 REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
     # Found by Hypothesis (shrunk by hand from 15 steps): re-homing from the
     # homed rest (the stage 0.06 mm inside the sheath) with an insertion
@@ -227,6 +215,15 @@ REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
             jog(9, -10.0),
             wait(2000),
         ],
+    ),
+    # STOP while the stage runs, START at once (still braking): the hold was
+    # set where the stage was, not where it would stop, so it overshot by
+    # 0.5 mm and came back. The two sheath jogs below, through their
+    # STOP/START, broke it too once the guard refused their jogs.
+    "start_during_a_stop": (
+        "MOVED_AFTER_STOP",
+        "enabled",
+        [jog(9, 50.0), wait(400), node("STOP"), node("START"), wait(1000)],
     ),
     # Straight at q_ins -5, a backbone jog beyond its play bends segment 1.
     "sheath_backbone_jog": (
@@ -295,12 +292,9 @@ REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
 }
 
 
-@pytest.mark.xfail(strict=True, reason=GUARD_MISSING, raises=AssertionError)
 @pytest.mark.parametrize("name", sorted(REGRESSIONS))
 def test_regression(name: str) -> None:
-    expected, start, steps = REGRESSIONS[name]
+    """Each case once broke the invariant it names; now none breaks."""
+    _broke, start, steps = REGRESSIONS[name]
     violation = si.replay(start, steps)
-    # Today: the named invariant breaks (anything else is a new failure).
-    if violation is not None and violation.invariant != expected:
-        pytest.fail(f"{name}: expected {expected} to break, got {violation}", pytrace=False)
-    assert violation is None, str(violation)
+    assert violation is None, f"{name}: {violation}"
