@@ -490,18 +490,18 @@ void Unit::hold_here() {
   // Where each joint comes to rest, not where it is: a joint still braking
   // (START or a hold entered during a stop) would otherwise overshoot the
   // hold point and come back to it, a motion after the stop.
-  for (int j = 0; j < kJoints; ++j) {
-    JointLoop& jl = joints_[j];
-    jl.hold_mm = stop_point_mm(j);
-    jl.source = SetpointSource::kHold;
-  }
+  stop_all();
 }
 
 void Unit::stop_all() {
   // At the profile's stop deceleration (run_joints brakes every hold at it),
-  // whatever the max_accel parameters say.
+  // whatever the max_accel parameters say. A joint already holding keeps its
+  // hold point: the stopping point is one tick of travel ahead of the
+  // braking shaper, so recomputing it on every STOP/START would let a host
+  // alternating them keep a joint creeping forever.
   for (int j = 0; j < kJoints; ++j) {
     JointLoop& jl = joints_[j];
+    if (jl.source == SetpointSource::kHold) continue;
     jl.hold_mm = stop_point_mm(j);
     jl.source = SetpointSource::kHold;
   }

@@ -329,6 +329,26 @@ void test_start_during_a_stop_holds_at_its_stopping_point() {
   check_clean(w);
 }
 
+void test_stop_start_alternated_still_stops() {
+  // A host alternating STOP and START every tick while a joint brakes: the
+  // joint still stops within the first STOP's stopping distance.
+  Watch w;
+  auto r = enabled();
+  r->inject(r->jog(9, 50.0f));
+  run(*r, 400, w);
+  const float v0 = r->unit.setpoint_velocity_mm_s(9);
+  const float expect = MotionGuard::stopping_point_mm(9, r->unit.setpoint_mm(9), v0, 0.001f);
+  for (int i = 0; i < 300; ++i) {
+    r->inject(r->node_control(i % 2 == 0 ? TURBOT_CAN_NODE_CONTROL_COMMAND_STOP_CHOICE
+                                         : TURBOT_CAN_NODE_CONTROL_COMMAND_START_CHOICE));
+    run(*r, 1, w);
+  }
+  run(*r, 300, w);
+  CHECK_NEAR(r->unit.setpoint_mm(9), expect, 0.02f);  // one tick of 10 mm/s either way
+  CHECK(r->unit.setpoint_velocity_mm_s(9) == 0.0f);
+  check_clean(w);
+}
+
 void test_slow_acceleration_still_stops_fast() {
   // A low max_accel written in PREOP (legal there) shapes the motion, not the
   // stop: STOP, the setpoint watchdog and HOST_LOST brake at the profile's.
@@ -515,6 +535,7 @@ int main() {
   test_bend_while_the_stage_still_retracts();
   test_stop_uses_the_profile_deceleration();
   test_start_during_a_stop_holds_at_its_stopping_point();
+  test_stop_start_alternated_still_stops();
   test_slow_acceleration_still_stops_fast();
   test_safety_parameters_refused_while_drives_on();
   test_load_never_moves_a_nut_past_its_limit();

@@ -225,6 +225,14 @@ REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
         "enabled",
         [jog(9, 50.0), wait(400), node("STOP"), node("START"), wait(1000)],
     ),
+    # Found by Hypothesis, shrunk by it to these calls: a jog just started,
+    # then STOP and START alternated: each new hold was recomputed one tick
+    # of travel ahead, so the joint never stopped.
+    "stop_start_alternated": (
+        "STOP_DISTANCE",
+        "enabled",
+        [jog(0, 0.5), node("STOP"), node("START"), node("STOP"), node("START"), wait(300)],
+    ),
     # Straight at q_ins -5, a backbone jog beyond its play bends segment 1.
     "sheath_backbone_jog": (
         "SHEATH_FORCED",
