@@ -128,6 +128,7 @@ class Session:
         self.result_id = self.host.codec.frame_id("COMMAND_RESULT")
         self.param_response_id = self.host.codec.frame_id("PARAM_RESPONSE")
         self.answers: list[tuple[int, dict[str, Any]]] = []
+        self.sheath_code = u.code("SHEATH_INTERLOCK")
         self.heartbeats = False
         self.session_id = 1
         self.next_heartbeat = u.ticks
@@ -209,6 +210,13 @@ class Session:
                 for i, s in self.answers
                 if i == self.result_id and s["command_id"] == fn and s["counter"] == counter
             ]
+        if len(mine) > 1:
+            # The guard's backstop reports itself unsolicited with the source's
+            # last command and counter (result SHEATH_INTERLOCK, detail = the
+            # segment: firmware/core/README.md, "Motion invariants"): not a
+            # second answer.
+            answers = [a for a in mine if not self._guard_report(a)]
+            mine = answers if len(answers) == 1 else mine[:1] if not answers else mine
         if len(mine) != 1:
             raise InvariantViolation(
                 "ANSWER", f"{name} counter {counter}: {len(mine)} answers", u.ticks
@@ -221,6 +229,9 @@ class Session:
         if motion and code == 0:
             self.watch.in_stop = 0  # a new accepted motion command ends the stop
         return code
+
+    def _guard_report(self, answer: dict[str, Any]) -> bool:
+        return answer["result"] == self.sheath_code and 1 <= answer["detail"] <= 3
 
     # ------------------------------------------------------- commands --
     def group(

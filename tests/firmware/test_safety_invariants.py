@@ -233,6 +233,64 @@ REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
         "enabled",
         [jog(0, 0.5), node("STOP"), node("START"), node("STOP"), node("START"), wait(300)],
     ),
+    # Found by the bench's run (6 steps): the stage wall binds during a
+    # STOP's hold and the guard reports it with the STOP's counter; a
+    # documented unsolicited report, not a second answer to the STOP.
+    "guard_report_beside_an_answer": (
+        "ANSWER",
+        "enabled",
+        [
+            ("host_heartbeat", dict(on=True, new_session=False)),
+            node("START"),
+            ("jog", dict(joint=7, target_mm=0.5, speed_mm_s=4.7)),
+            wait(1000),
+            (
+                "group",
+                dict(
+                    theta=[0.5525443367729302, 1.0471975511965979, 2.1356111440964427],
+                    delta=[1.6158709327709389, 2.0, -1.1741581612601617],
+                    q_ins=6.103515625e-05,
+                    groups=150,
+                ),
+            ),
+            node("STOP"),
+            wait(500),
+        ],
+    ),
+    # Found by Hypothesis, shrunk by it: the same report after a stream of a
+    # 5 deg bend at the sheath's edge ended by STOP.
+    "guard_report_after_a_stream_at_the_edge": (
+        "ANSWER",
+        "enabled",
+        [
+            (
+                "group",
+                dict(theta=[HP - math.radians(5), HP, HP], delta=[0.0] * 3, q_ins=-0.07, groups=60),
+            ),
+            node("STOP"),
+        ],
+    ),
+    # Found by Hypothesis, shrunk by it: re-homing at the sheath's edge (the
+    # insertion homed to 0) after backlash_a1_per_mm[0] written to 0.1: the
+    # backbones' homing moves bend segment 1 by 1.03 deg (forced, > 1 deg)
+    # with its base inside. Still broken: see XFAIL below.
+    "sheath_rehoming_after_a1_write": (
+        "SHEATH_FORCED",
+        "enabled",
+        [
+            group(HP, 5.0, 1),
+            node("STOP"),
+            ("home", dict(mask=0x3FF, target_mm=0.0)),
+            wait(1),
+            ("home", dict(mask=0x3FF, target_mm=None)),
+            wait(3000),
+            write(448, 0.1),
+            ("home", dict(mask=753, target_mm=0.0)),
+            wait(1),
+            ("home", dict(mask=0x3FF, target_mm=None)),
+            wait(3000),
+        ],
+    ),
     # Straight at q_ins -5, a backbone jog beyond its play bends segment 1.
     "sheath_backbone_jog": (
         "SHEATH_FORCED",
@@ -300,7 +358,23 @@ REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(REGRESSIONS))
+# Cases the core still breaks, each with why (strict: an XPASS says it is fixed).
+XFAIL = {
+    "sheath_rehoming_after_a1_write": (
+        "re-homing at the sheath's edge after a backlash_a1_per_mm write: the backbones' "
+        "homing moves force segment 1 to 1.03 deg (> 1 deg) with its base inside; the "
+        "guard's cause is not found yet"
+    ),
+}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=XFAIL[n])) if n in XFAIL else n
+        for n in sorted(REGRESSIONS)
+    ],
+)
 def test_regression(name: str) -> None:
     """Each case once broke the invariant it names; now none breaks."""
     _broke, start, steps = REGRESSIONS[name]
