@@ -2,7 +2,8 @@
 stateful testing), every invariant judged at every tick by the SIL's oracle
 (firmware/capi/turbot_sil.h documents each; tests/firmware/safety_invariants.py
 drives them), plus the shrunk sequences that broke them, kept as regression
-cases.
+cases: each now holds every invariant, except those in XFAIL (strict, with
+the reason the core still breaks them).
 
 TURBOT_INVARIANT_EXAMPLES=N runs N sequences instead of the CI bound.
 """
@@ -291,6 +292,38 @@ REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
             wait(3000),
         ],
     ),
+    # Found by the bench's run (14 steps, not shrunk): max_speed_mm_s[8]
+    # written to 0.001 mm/s while a stream's watchdog stop brakes: joint 8
+    # still moves after its rest time (30.4 nm beyond the oracle's 30 nm).
+    # Still broken: see XFAIL below.
+    "speed_write_during_a_watchdog_stop": (
+        "MOVED_AFTER_STOP",
+        "enabled",
+        [
+            ("host_heartbeat", dict(on=True, new_session=False)),
+            node("START"),
+            ("jog", dict(joint=5, target_mm=2.99517, speed_mm_s=10.0)),
+            wait(30),
+            param("DEFAULTS"),
+            ("home", dict(mask=254, target_mm=5.0)),
+            wait(300),
+            ("host_heartbeat", dict(on=True, new_session=False)),
+            wait(300),
+            ("jog", dict(joint=7, target_mm=1.5, speed_mm_s=4.7)),
+            wait(1),
+            (
+                "group",
+                dict(
+                    theta=[HP, 1.4835298641951802, 1.0471975511965979],
+                    delta=[2.3343024698161265, 0.0, 2.0],
+                    q_ins=0.05,
+                    groups=25,
+                ),
+            ),
+            write(344, 0.001),
+            wait(120),
+        ],
+    ),
     # Straight at q_ins -5, a backbone jog beyond its play bends segment 1.
     "sheath_backbone_jog": (
         "SHEATH_FORCED",
@@ -364,6 +397,11 @@ XFAIL = {
         "re-homing at the sheath's edge after a backlash_a1_per_mm write: the backbones' "
         "homing moves force segment 1 to 1.03 deg (> 1 deg) with its base inside; the "
         "guard's cause is not found yet"
+    ),
+    "speed_write_during_a_watchdog_stop": (
+        "max_speed_mm_s written (to 0.001 mm/s) while a watchdog stop brakes: the joint "
+        "moves after the stop's rest time; not yet decided whether a hold ignores a "
+        "lowered speed limit or the oracle's rest time must follow it"
     ),
 }
 
