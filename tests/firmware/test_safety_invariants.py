@@ -2,10 +2,8 @@
 stateful testing), every invariant judged at every tick by the SIL's oracle
 (firmware/capi/turbot_sil.h documents each; tests/firmware/safety_invariants.py
 drives them), plus the shrunk sequences that broke them, kept as regression
-cases.
-
-Invariants today's core is known to break are xfail(strict=True): each case
-passes, and so fails here as XPASS, once the core's motion guard holds it.
+cases: each now holds every invariant, except those in XFAIL (strict, with
+the reason the core still breaks them).
 
 TURBOT_INVARIANT_EXAMPLES=N runs N sequences instead of the CI bound.
 """
@@ -33,19 +31,10 @@ BENT_60 = HP - math.radians(60)
 EXAMPLES = int(os.environ.get("TURBOT_INVARIANT_EXAMPLES", "50"))
 STEPS = 25
 
-# Invariant classes today's core breaks (the cases below show how).
-KNOWN_VIOLATED = {
-    "SHEATH_FORCED",
-    "SHEATH_TRUE",
-    "SOFT_LIMIT",
-    "STOP_DISTANCE",
-    "MOVED_AFTER_STOP",
-}
-GUARD_MISSING = (
-    "the core has no single motion guard yet: the sheath, soft limits on the "
-    "compensated command and the stop deceleration are checked only on some paths, "
-    "and safety parameters are accepted while the drives are on"
-)
+# Invariant classes the CI random test lets end a sequence quietly: none (every
+# invariant is checked; a class goes here only with a regression case below
+# that shows how the core breaks it).
+KNOWN_VIOLATED: set[str] = set()
 
 
 def group(theta1: float, q_ins: float, groups: int) -> tuple[str, dict]:
@@ -103,7 +92,7 @@ def test_a_restored_snapshot_replays_exactly() -> None:
 def test_a_snapshot_restores_only_into_its_own_instance() -> None:
     other = sil.SilUnit(seed=2)
     with pytest.raises(ValueError, match="another instance"):
-        other.restore(si.rig().snapshots["ready"])
+        other.restore(si.rig().snapshots["ready"][0])
     assert other.state == "PREOP"
 
 
@@ -174,10 +163,9 @@ def _machine(record_only: bool):
     return machine
 
 
-def test_random_sequences_hold_the_invariants_the_core_keeps() -> None:
-    """E-stop, no motion before homing, finite commands and an answer with a
-    known code to every command frame: never broken. Sequences that break a
-    KNOWN_VIOLATED invariant end there (counted, see the test below)."""
+def test_random_sequences_hold_the_invariants() -> None:
+    """Every invariant and an answer with a known code to every command frame:
+    never broken (a KNOWN_VIOLATED class would end its sequence quietly)."""
     machine = _machine(record_only=True)
     run_state_machine_as_test(machine, settings=si.machine_settings(EXAMPLES, STEPS, shrink=False))
     others = [v for v in machine.violations if v.invariant not in KNOWN_VIOLATED]
@@ -205,7 +193,8 @@ def test_random_sequences_hold_every_invariant() -> None:
 # ------------------------------------------- shrunk regression cases --
 
 # Sequences Hypothesis found and shrank (or the reported misuse it
-# rediscovered), replayed deterministically from the homed, enabled unit.
+# rediscovered), replayed deterministically from the homed, enabled unit;
+# each with the invariant it broke before the core's motion guard.
 REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
     # Found by Hypothesis (shrunk by hand from 15 steps): re-homing from the
     # homed rest (the stage 0.06 mm inside the sheath) with an insertion
@@ -226,6 +215,113 @@ REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
             node("START"),
             jog(9, -10.0),
             wait(2000),
+        ],
+    ),
+    # STOP while the stage runs, START at once (still braking): the hold was
+    # set where the stage was, not where it would stop, so it overshot by
+    # 0.5 mm and came back. The two sheath jogs below, through their
+    # STOP/START, broke it too once the guard refused their jogs.
+    "start_during_a_stop": (
+        "MOVED_AFTER_STOP",
+        "enabled",
+        [jog(9, 50.0), wait(400), node("STOP"), node("START"), wait(1000)],
+    ),
+    # Found by Hypothesis, shrunk by it to these calls: a jog just started,
+    # then STOP and START alternated: each new hold was recomputed one tick
+    # of travel ahead, so the joint never stopped.
+    "stop_start_alternated": (
+        "STOP_DISTANCE",
+        "enabled",
+        [jog(0, 0.5), node("STOP"), node("START"), node("STOP"), node("START"), wait(300)],
+    ),
+    # Found by the bench's run (6 steps): the stage wall binds during a
+    # STOP's hold and the guard reports it with the STOP's counter; a
+    # documented unsolicited report, not a second answer to the STOP.
+    "guard_report_beside_an_answer": (
+        "ANSWER",
+        "enabled",
+        [
+            ("host_heartbeat", dict(on=True, new_session=False)),
+            node("START"),
+            ("jog", dict(joint=7, target_mm=0.5, speed_mm_s=4.7)),
+            wait(1000),
+            (
+                "group",
+                dict(
+                    theta=[0.5525443367729302, 1.0471975511965979, 2.1356111440964427],
+                    delta=[1.6158709327709389, 2.0, -1.1741581612601617],
+                    q_ins=6.103515625e-05,
+                    groups=150,
+                ),
+            ),
+            node("STOP"),
+            wait(500),
+        ],
+    ),
+    # Found by Hypothesis, shrunk by it: the same report after a stream of a
+    # 5 deg bend at the sheath's edge ended by STOP.
+    "guard_report_after_a_stream_at_the_edge": (
+        "ANSWER",
+        "enabled",
+        [
+            (
+                "group",
+                dict(theta=[HP - math.radians(5), HP, HP], delta=[0.0] * 3, q_ins=-0.07, groups=60),
+            ),
+            node("STOP"),
+        ],
+    ),
+    # Found by Hypothesis, shrunk by it: re-homing at the sheath's edge (the
+    # insertion homed to 0) after backlash_a1_per_mm[0] written to 0.1: the
+    # backbones' homing moves bend segment 1 by 1.03 deg (forced, > 1 deg)
+    # with its base inside. Still broken: see XFAIL below.
+    "sheath_rehoming_after_a1_write": (
+        "SHEATH_FORCED",
+        "enabled",
+        [
+            group(HP, 5.0, 1),
+            node("STOP"),
+            ("home", dict(mask=0x3FF, target_mm=0.0)),
+            wait(1),
+            ("home", dict(mask=0x3FF, target_mm=None)),
+            wait(3000),
+            write(448, 0.1),
+            ("home", dict(mask=753, target_mm=0.0)),
+            wait(1),
+            ("home", dict(mask=0x3FF, target_mm=None)),
+            wait(3000),
+        ],
+    ),
+    # Found by the bench's run (14 steps, not shrunk): max_speed_mm_s[8]
+    # written to 0.001 mm/s while a stream's watchdog stop brakes: joint 8
+    # still moves after its rest time (30.4 nm beyond the oracle's 30 nm).
+    # Still broken: see XFAIL below.
+    "speed_write_during_a_watchdog_stop": (
+        "MOVED_AFTER_STOP",
+        "enabled",
+        [
+            ("host_heartbeat", dict(on=True, new_session=False)),
+            node("START"),
+            ("jog", dict(joint=5, target_mm=2.99517, speed_mm_s=10.0)),
+            wait(30),
+            param("DEFAULTS"),
+            ("home", dict(mask=254, target_mm=5.0)),
+            wait(300),
+            ("host_heartbeat", dict(on=True, new_session=False)),
+            wait(300),
+            ("jog", dict(joint=7, target_mm=1.5, speed_mm_s=4.7)),
+            wait(1),
+            (
+                "group",
+                dict(
+                    theta=[HP, 1.4835298641951802, 1.0471975511965979],
+                    delta=[2.3343024698161265, 0.0, 2.0],
+                    q_ins=0.05,
+                    groups=25,
+                ),
+            ),
+            write(344, 0.001),
+            wait(120),
         ],
     ),
     # Straight at q_ins -5, a backbone jog beyond its play bends segment 1.
@@ -295,12 +391,30 @@ REGRESSIONS: dict[str, tuple[str, str, list[tuple[str, dict]]]] = {
 }
 
 
-@pytest.mark.xfail(strict=True, reason=GUARD_MISSING, raises=AssertionError)
-@pytest.mark.parametrize("name", sorted(REGRESSIONS))
+# Cases the core still breaks, each with why (strict: an XPASS says it is fixed).
+XFAIL = {
+    "sheath_rehoming_after_a1_write": (
+        "re-homing at the sheath's edge after a backlash_a1_per_mm write: the backbones' "
+        "homing moves force segment 1 to 1.03 deg (> 1 deg) with its base inside; the "
+        "guard's cause is not found yet"
+    ),
+    "speed_write_during_a_watchdog_stop": (
+        "max_speed_mm_s written (to 0.001 mm/s) while a watchdog stop brakes: the joint "
+        "moves after the stop's rest time; not yet decided whether a hold ignores a "
+        "lowered speed limit or the oracle's rest time must follow it"
+    ),
+}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=XFAIL[n])) if n in XFAIL else n
+        for n in sorted(REGRESSIONS)
+    ],
+)
 def test_regression(name: str) -> None:
-    expected, start, steps = REGRESSIONS[name]
+    """Each case once broke the invariant it names; now none breaks."""
+    _broke, start, steps = REGRESSIONS[name]
     violation = si.replay(start, steps)
-    # Today: the named invariant breaks (anything else is a new failure).
-    if violation is not None and violation.invariant != expected:
-        pytest.fail(f"{name}: expected {expected} to break, got {violation}", pytrace=False)
-    assert violation is None, str(violation)
+    assert violation is None, f"{name}: {violation}"
