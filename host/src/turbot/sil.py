@@ -383,8 +383,9 @@ class SilUnit:
         return _ffi.new("turbot_sil_watch*")
 
     def snapshot(self) -> Any:
-        """The whole instance (unit, plant, NVM) and this wrapper's counters,
-        for restore(); the CAN queues must be empty (call recv() first)."""
+        """The whole instance (unit, plant, NVM), for restore(); the CAN queues
+        must be empty (call recv() first). A host's E2E counters are its own:
+        a driver that restores keeps them beside the snapshot."""
         self._drain()
         snap = self.lib.turbot_sil_snapshot_take(self._h)
         if snap == _ffi.NULL:
