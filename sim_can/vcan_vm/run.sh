@@ -10,7 +10,7 @@
 #   - tmpfs on /tmp, /run, /dev/shm; every --share DIR writable at its own path;
 #   - the caller's environment (PATH, PYTHONPATH, HOME, ...), plus
 #     PYTHONDONTWRITEBYTECODE=1, "-p no:cacheprovider" in PYTEST_ADDOPTS and
-#     TURBOT_VCAN_GUEST=1 (a pyenv shim dir in PATH gets the interpreter it
+#     TURBOT_VCAN_GUEST=1 (a pyenv shim found first for python3 gets the interpreter it
 #     would pick put ahead of it: shims cost seconds under TCG);
 #   - stdin = /dev/null; stdout and stderr both arrive on this script's stdout
 #     (the serial console; a pipe in the guest unless our stdout is a
@@ -194,9 +194,11 @@ fi
   echo 'export PYTHONDONTWRITEBYTECODE=1 TURBOT_VCAN_GUEST=1'
   # A harness started by CMD finds vcan0 here and runs natively, not nested.
   echo 'unset TURBOT_VCAN_MODE TURBOT_VCAN_KERNEL TURBOT_VCAN_NET'
-  # A pyenv shim is a chain of bash scripts: 0.1 s here, 6-7 s under TCG. Put
-  # the interpreter pyenv would pick (for this cwd) ahead of the shims instead.
-  if [[ :$PATH: == *"/.pyenv/shims:"* && ${TURBOT_VCAN_KEEP_PATH:-0} != 1 ]] &&
+  # A pyenv shim is a chain of bash scripts: 0.1 s here, 6-7 s under TCG. When
+  # the python3 that PATH finds first is a shim, put the interpreter pyenv
+  # would pick (for this cwd) ahead of it instead; a python3 ahead of the
+  # shims (a project venv, the system's) stays the one found.
+  if [[ $(command -v python3) == */.pyenv/shims/python3 && ${TURBOT_VCAN_KEEP_PATH:-0} != 1 ]] &&
     py=$(pyenv which python3 2>/dev/null); then
     # shellcheck disable=SC2016  # $PATH expands in the guest
     printf 'export PATH=%q:"$PATH"\n' "$(dirname "$py")"

@@ -9,7 +9,7 @@ fault; a resync step is at most what v_max moves in one stream period).
 This machine is shared (2 cores, four engineers, a QEMU guest): a process
 stalled past the 50 ms watchdog stops the unit before the fault is injected,
 which is right but tests nothing. Such a run raises faultlab.Disturbed with
-the evidence and is retried (3 attempts); after that the case FAILS with the
+the evidence and is retried (5 attempts, a second apart); after that the case FAILS with the
 evidence: a case that could not be run is never passed nor skipped. The host
 and the bus run SCHED_FIFO where permitted, which makes this rare.
 """
@@ -37,7 +37,7 @@ def retried(rig, case):
     try:
         result, notes = fl.with_retries(rig, case)
     except fl.Disturbed as exc:
-        pytest.fail(f"inconclusive after 3 attempts (the machine starved a process): {exc}")
+        pytest.fail(f"inconclusive after 5 attempts (the machine starved a process): {exc}")
     for n in notes:
         print("retried:", n)
     return result

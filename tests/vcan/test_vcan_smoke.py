@@ -176,7 +176,14 @@ pathlib.Path({str(out_dir / "info.json")!r}).write_text(json.dumps(info))
 """
     env = {"TURBOT_VCAN_PROBE": probe, "PYTHONPATH": "/nonexistent/probe-path"}
     proc = run_harness(
-        sys.executable, "-c", program, options=("--share", str(out_dir)), env=env, cwd=cwd
+        sys.executable,
+        "-c",
+        program,
+        # The interpreter may live in the checkout (its .venv), which a cwd
+        # elsewhere under /tmp would hide in the guest.
+        options=("--share", str(out_dir), "--share-ro", str(REPO)),
+        env=env,
+        cwd=cwd,
     )
     assert proc.returncode == 0, explain(proc)
     mode = assert_banner(proc)

@@ -1064,9 +1064,12 @@ def recover(rig: ProcessRig) -> None:
     sup.wait_state([NodeState.READY], 1.0)
 
 
-def with_retries(rig: ProcessRig, case, attempts: int = 3):
+def with_retries(rig: ProcessRig, case, attempts: int = 5, pause_s: float = 1.0):
     """Run case(rig) until it is not Disturbed; returns (result, notes).
-    After `attempts` disturbed runs the last Disturbed is raised."""
+    After `attempts` disturbed runs the last Disturbed is raised. A stall of
+    the machine comes in bursts: each retry waits pause_s first."""
+    import time
+
     notes: list[str] = []
     for k in range(attempts):
         try:
@@ -1076,6 +1079,7 @@ def with_retries(rig: ProcessRig, case, attempts: int = 3):
             recover(rig)
             if k == attempts - 1:
                 raise
+            time.sleep(pause_s)
     raise AssertionError("unreachable")
 
 
